@@ -52,8 +52,27 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--gauge-std-mm", type=float, default=None, help="std of the gauge deviation, mm (default: calibrated)")
     t.add_argument("--generator", choices=("paper", "ore-low", "ore-high"), default="paper", help="gauge generator")
     t.add_argument("--failure-policy", choices=("unstable", "exclude"), default="unstable", help="how failed runs count")
+    t.add_argument("--layout", choices=("coach", "bogie", "wheelset"), default="coach", help="vehicle layout (default coach)")
+    t.add_argument("--vehicle", type=Path, default=None, help="vehicle parameter TOML (default: built-in K&KA 2021 coach)")
     t.add_argument("--no-figures", action="store_true", help="skip the figures")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
+    d = t.add_argument_group(
+        "scale-out",
+        "Chunks are split over all local JAX devices (on CPU: set JAX_NUM_CPU_DEVICES). For several processes "
+        "give --coordinator/--num-processes/--process-id to each, or --distributed to auto-detect a SLURM/MPI job. "
+        "Finished chunks are checkpointed in --out; rerunning the same command resumes.",
+    )
+    d.add_argument("--coordinator", default=None, help="HOST:PORT of process 0 (e.g. 127.0.0.1:12355)")
+    d.add_argument("--num-processes", type=int, default=None, help="number of processes")
+    d.add_argument("--process-id", type=int, default=None, help="this process's id, 0 .. N-1")
+    d.add_argument("--distributed", action="store_true", help="jax.distributed.initialize() from the cluster environment")
+    r = sub.add_parser(
+        "report",
+        help="print the summary table of a finished or partial `railjax sts` run",
+        description="Print the STS table of the run directory DIR: the final results, or, for a run still going or "
+        "interrupted, the estimates from the chunks finished so far.",
+    )
+    r.add_argument("dir", type=Path, help="the --out directory of `railjax sts`")
     c = sub.add_parser(
         "critical-speed",
         help="linear (eigenvalue) or nonlinear (ramp / bisection) critical speed on ideal track",
@@ -186,12 +205,28 @@ def cmd_tune(args) -> int:
     return 0
 
 
+def _start_distributed(args) -> None:
+    explicit = (args.coordinator, args.num_processes, args.process_id)
+    if args.distributed or any(v is not None for v in explicit):
+        if not args.distributed and any(v is None for v in explicit):
+            raise SystemExit("railjax: --coordinator, --num-processes and --process-id go together (or use --distributed).")
+        from . import distributed
+
+        try:
+            distributed.initialize(*explicit)
+        except ValueError as e:
+            raise SystemExit(f"railjax: {e}") from None
+
+
 def cmd_sts(args) -> int:
+    _start_distributed(args)  # before any other JAX computation
     import jax
 
     from . import Turnout, Vehicle, monte_carlo
+    from ._checkpoint import SettingsMismatch
     from ._units import kmh_to_ms
     from .report import markdown_table, sts_figures, summary_rows, write_results_json, write_tables
+    from .results import write_netcdf
     from .track import CALIBRATED_GAUGE_STD, CorrelatedGauge, IndependentNormalGauge
 
     for v in args.speeds_kmh:
@@ -199,6 +234,8 @@ def cmd_sts(args) -> int:
             raise SystemExit(f"railjax: --speeds-kmh {v!r} is not allowed; speeds must be numbers > 0.")
     if args.realisations < 1:
         raise SystemExit(f"railjax: --realisations {args.realisations!r} is not allowed; it must be >= 1.")
+    if args.batch_size is not None and args.batch_size < 1:
+        raise SystemExit(f"railjax: --batch-size {args.batch_size!r} is not allowed; it must be >= 1.")
     if args.generator == "paper":
         std = CALIBRATED_GAUGE_STD if args.gauge_std_mm is None else args.gauge_std_mm / 1000.0
         if not np.isfinite(std) or std < 0:
@@ -206,21 +243,42 @@ def cmd_sts(args) -> int:
         generator = IndependentNormalGauge(std=std)
     else:
         generator = CorrelatedGauge.ore_b176(args.generator.split("-")[1])
-    vehicle, turnout = Vehicle.default(), Turnout.default()
+    vehicle = Vehicle.from_toml(args.vehicle, layout=args.layout) if args.vehicle else Vehicle.default(args.layout)
+    turnout = Turnout.default()
     key = jax.random.key(args.seed)
     t0 = time.perf_counter()
-    result = monte_carlo(
-        vehicle, turnout, kmh_to_ms(np.asarray(args.speeds_kmh)), args.realisations, key,
-        batch_size=args.batch_size, generator=generator, progress=not args.quiet, failure_policy=args.failure_policy,
-    )
+    try:
+        result = monte_carlo(
+            vehicle, turnout, kmh_to_ms(np.asarray(args.speeds_kmh)), args.realisations, key,
+            batch_size=args.batch_size, generator=generator, progress=not args.quiet, failure_policy=args.failure_policy,
+            checkpoint_dir=args.out,
+        )
+    except SettingsMismatch as e:
+        raise SystemExit(f"railjax: {e}") from None
     wall = time.perf_counter() - t0
+    if jax.process_index() != 0:  # every process holds the whole result; process 0 writes it
+        return 0
     rows = summary_rows(result)
     write_tables(rows, args.out)
+    write_netcdf(result, args.out, turnout, seed=args.seed)
     write_results_json(result, vehicle, turnout, args.out, seed=args.seed, extra={"wall_time_s": wall})
     if not args.no_figures:
         sts_figures(result, turnout, generator, key, args.out)
     print(markdown_table(rows))
-    print(f"wall time {wall:.0f} s for {args.realisations} x {len(args.speeds_kmh)} crossings; wrote {args.out}")
+    loaded = result.settings["chunks_loaded_from_checkpoint"]
+    resumed = f" ({loaded} chunks resumed from the checkpoint)" if loaded else ""
+    print(f"wall time {wall:.0f} s for {args.realisations} x {len(args.speeds_kmh)} crossings{resumed}; wrote {args.out}")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .results import format_summary, summary_of_run
+
+    try:
+        summary = summary_of_run(args.dir)
+    except FileNotFoundError as e:
+        raise SystemExit(f"railjax: {e}") from None
+    print(format_summary(summary))
     return 0
 
 
@@ -289,7 +347,7 @@ def main(argv=None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    commands = {"simulate": cmd_simulate, "sts": cmd_sts, "critical-speed": cmd_critical_speed, "tune": cmd_tune}
+    commands = {"simulate": cmd_simulate, "sts": cmd_sts, "report": cmd_report, "critical-speed": cmd_critical_speed, "tune": cmd_tune}
     return commands[args.command](args)
 
 

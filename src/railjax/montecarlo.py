@@ -24,6 +24,7 @@ from ._errors import check_speed
 from ._units import ms_to_kmh
 from .params import Vehicle
 from .simulate import STATUS_MESSAGES, STATUS_OK, SolverOptions, default_duration, initial_state, solve, status_code
+from . import distributed
 from .track import AbstractGaugeGenerator, IndependentNormalGauge, Track
 from .vehicle import VehicleDynamics, rear_overhang, wheelset_x_offsets
 
@@ -54,14 +55,36 @@ def _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_la
     return margin, u, status_code(sol.result, finite), sol.stats["num_accepted_steps"]
 
 
-@eqx.filter_jit
-def _chunk_kernel(vehicle, turnout, generator, key, indices, speed, duration, n_save, stride, options, creep_law, flange):
-    def one(index):
-        track = generator.realisation(turnout, key, index)
-        margin, u, status, steps = _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_law, flange)
-        return margin.min(), margin.min(axis=0), status, steps, margin[::stride], u[::stride]
+KERNEL_OUTPUTS = ("min", "min_ws", "status", "steps", "margin", "y")
+"""Per-realisation outputs of a chunk: minimum margin (), per wheelset (W,), status (), solver
+steps (), margin and lateral-displacement traces (T, W)."""
 
-    return jax.vmap(one)(indices)
+
+@eqx.filter_jit
+def _chunk_kernel(vehicle, turnout, generator, key, indices, speed, duration, n_save, stride, options, creep_law, flange, mesh=None):
+    """The chunk's realisations `indices`, vmapped; with a mesh, split over its devices by
+    `jax.shard_map`, each device running its own (vmapped) solver loop."""
+
+    def run(args, idx):
+        vehicle, turnout, generator, key, speed, duration = args
+
+        def one(index):
+            track = generator.realisation(turnout, key, index)
+            margin, u, status, steps = _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_law, flange)
+            return margin.min(), margin.min(axis=0), status, steps, margin[::stride], u[::stride]
+
+        return jax.vmap(one)(idx)
+
+    args = (vehicle, turnout, generator, key, speed, duration)
+    if mesh is None:
+        return run(args, indices)
+    dynamic, static = eqx.partition(args, eqx.is_array)
+    spec = jax.sharding.PartitionSpec
+    sharded = jax.shard_map(
+        lambda d, idx: run(eqx.combine(d, static), idx),
+        mesh=mesh, in_specs=(spec(), spec("realisation")), out_specs=spec("realisation"), check_vma=False,
+    )
+    return sharded(dynamic, indices)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,7 +98,8 @@ class StsResult:
     min_margin (S, n) m; min_margin_per_wheelset (S, n, W) m; status (S, n) int (0 ok,
     1 max_steps, 2 solver failure, 3 non-finite); margin_trace, y_trace (S, n, T, W) m on
     the trace grid; trace_x (S, T, W) m, wheelset positions of the trace grid; region (m),
-    the turnout region of the realisations; settings (dict).
+    the turnout region of the realisations; settings (dict); solver_steps (S, n) accepted
+    steps; provenance (dict: versions, commit, backend, inputs, see `run_provenance`).
     """
 
     speeds: np.ndarray
@@ -94,6 +118,8 @@ class StsResult:
     trace_x: np.ndarray
     region: tuple
     settings: dict[str, Any]
+    solver_steps: np.ndarray | None = None
+    provenance: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def pointwise(self, speed_index: int, **kwargs):
         """The paper's pointwise estimator at one speed (see `railjax.stability.pointwise_estimate`)."""
@@ -180,6 +206,8 @@ def monte_carlo(
     trace_points: int = 201,
     keep_traces: bool = True,
     options: SolverOptions | None = None,
+    checkpoint_dir=None,
+    devices=None,
 ) -> StsResult:
     """Stochastic technical stability by Monte Carlo over `n` gauge realisations per speed.
 
@@ -189,10 +217,18 @@ def monte_carlo(
     it); generator: gauge generator (default: the paper's `IndependentNormalGauge()`);
     progress: print realisations done, rate and time left to stderr; failure_policy:
     "unstable" or "exclude"; creep_law, flange, options: as for `simulate`; n_save: saved
-    instants per crossing (static); options default to `MC_SOLVER_OPTIONS`; trace_points: approximate number of trace points kept;
-    keep_traces: keep the margin and displacement traces (2 x trace_points x W floats per
-    realisation, needed by the pointwise estimator and the figures); with False only the
-    per-realisation minima and status are kept.
+    instants per crossing (static); options default to `MC_SOLVER_OPTIONS`; trace_points:
+    approximate number of trace points kept; keep_traces: keep the margin and displacement
+    traces (2 x trace_points x W floats per realisation, needed by the pointwise estimator and
+    the figures); with False only the per-realisation minima and status are kept.
+
+    **Scale-out and long runs** (`railjax.distributed`): each chunk is split over `devices`
+    (default: all local devices) with `jax.shard_map`; in a multi-process run
+    (`railjax.distributed.initialize`) every process computes its share of the chunks and all
+    processes end with the whole result. checkpoint_dir: write each finished chunk there
+    atomically and, when the same call is repeated after a crash, load the finished chunks
+    instead of recomputing them (`railjax._checkpoint`); a directory holding a run with other
+    settings is refused.
     """
     if not isinstance(vehicle, Vehicle):
         raise TypeError(f"vehicle must be a railjax.Vehicle, got {type(vehicle).__name__}.")
@@ -209,35 +245,94 @@ def monte_carlo(
         raise ValueError(f"failure_policy = {failure_policy!r} is not allowed; choose one of {FAILURE_POLICIES}.")
     generator = IndependentNormalGauge() if generator is None else generator
     options = MC_SOLVER_OPTIONS if options is None else options
+    n, batch_size = int(n), int(batch_size)
     stride = max(1, (n_save - 1) // max(trace_points - 1, 1))
-    results = {k: [] for k in ("min", "min_ws", "status", "steps", "margin", "y")}
-    trace_x = []
-    for speed in speeds_arr:
-        duration = default_duration(vehicle, turnout, float(speed))
-        bar = _Progress(n, f"[{ms_to_kmh(speed):.0f} km/h]", progress)
-        per = {k: [] for k in results}
-        for start in range(0, n, batch_size):
-            idx = jnp.arange(start, start + batch_size)  # static chunk shape; the tail is padded
-            out = _chunk_kernel(
-                vehicle, turnout, generator, key, idx, jnp.asarray(speed), jnp.asarray(duration),
-                n_save, stride, options, creep_law, flange,
-            )
+    mesh = distributed.local_mesh(devices)
+    n_devices = 1 if mesh is None else mesh.size
+    lanes = -(-batch_size // n_devices) * n_devices  # chunk shape: a multiple of the device count
+    settings = {
+        "n": n,
+        "batch_size": batch_size,
+        "speeds_m_per_s": [float(v) for v in speeds_arr],
+        "generator": type(generator).__name__,
+        "generator_parameters": _generator_parameters(generator),
+        "creep_law": creep_law,
+        "flange": flange,
+        "n_save": n_save,
+        "trace_points": trace_points,
+        "keep_traces": bool(keep_traces),
+        "solver": type(options.solver).__name__,
+        "rtol": options.rtol,
+        "atol": options.atol,
+        "dt0": options.dt0,
+        "dtmax": options.dtmax,
+        "max_steps": options.max_steps,
+        "fixed_step": options.fixed_step,
+        "failure_policy": failure_policy,
+    }
+    provenance = run_provenance(vehicle, turnout, generator, key, settings)
+    store = None
+    if checkpoint_dir is not None:
+        from ._checkpoint import ChunkStore
+
+        store = ChunkStore.open(checkpoint_dir, {**settings, "fingerprints": provenance["fingerprints"],
+                                                 "railjax_version": provenance["railjax_version"],
+                                                 "x64": provenance["x64"]})
+    n_wheelsets = int(np.asarray(wheelset_x_offsets(vehicle)).shape[0])
+    n_trace = len(range(0, n_save, stride))
+    durations = [default_duration(vehicle, turnout, float(v)) for v in speeds_arr]
+    items = [(si, ci) for si in range(len(speeds_arr)) for ci in range(-(-n // batch_size))]
+    mine = distributed.my_items(items)
+    computed = {}
+    loaded = 0
+    for si, speed in enumerate(speeds_arr):
+        label = f"[{ms_to_kmh(speed):.0f} km/h]" + (f" process {jax.process_index()}" if jax.process_count() > 1 else "")
+        todo = [it for it in mine if it[0] == si]
+        bar = _Progress(sum(min(batch_size, n - c * batch_size) for _, c in todo), label, progress)
+        done = 0
+        for _, ci in todo:
+            start = ci * batch_size
             keep = min(batch_size, n - start)
-            for name, value in zip(per, out):
-                if keep_traces or name not in ("margin", "y"):
-                    per[name].append(np.asarray(value)[:keep])
-            bar.update(start + keep)
-        for name in results:
-            if per[name]:
-                results[name].append(np.concatenate(per[name]))
-        ts = np.linspace(0.0, duration, n_save)[::stride]
+            out = store.load(si, ci) if store is not None else None
+            if out is None:
+                idx = jnp.arange(start, start + lanes)  # static chunk shape; the tail is padded
+                raw = _chunk_kernel(
+                    vehicle, turnout, generator, key, idx, jnp.asarray(speed), jnp.asarray(durations[si]),
+                    n_save, stride, options, creep_law, flange, mesh,
+                )
+                out = {name: np.asarray(value)[:keep] for name, value in zip(KERNEL_OUTPUTS, raw)}
+                if not keep_traces:
+                    out = {k: v for k, v in out.items() if k not in ("margin", "y")}
+                if store is not None:
+                    store.save(si, ci, out)
+            else:
+                loaded += 1
+            computed[(si, ci)] = _pad_chunk(out, batch_size)
+            done += keep
+            bar.update(done)
+    template = {k: (v.shape, v.dtype) for k, v in _pad_chunk(_empty_chunk(n_wheelsets, n_trace, keep_traces), batch_size).items()}
+    everything = distributed.gather_items(items, computed, template)
+    results = {k: [] for k in KERNEL_OUTPUTS}
+    trace_x = []
+    offsets = np.asarray(wheelset_x_offsets(vehicle))
+    for si, speed in enumerate(speeds_arr):
+        chunks = [everything[(si, ci)] for ci in range(-(-n // batch_size))]
+        for name in KERNEL_OUTPUTS:
+            if name in chunks[0]:
+                results[name].append(np.concatenate([c[name] for c in chunks])[:n])
+        ts = np.linspace(0.0, durations[si], n_save)[::stride]
         x0 = turnout.x_start + float(rear_overhang(vehicle))  # as in VehicleDynamics.build
-        offsets = np.asarray(wheelset_x_offsets(vehicle))
         trace_x.append(x0 + float(speed) * ts[:, None] + offsets[None, :])
     stats = [sts_from_margins(m, s, failure_policy) for m, s in zip(results["min"], results["status"])]
+    settings.update(
+        mean_solver_steps=[float(np.mean(s)) for s in results["steps"]],
+        devices=n_devices,
+        processes=jax.process_count(),
+        chunks_loaded_from_checkpoint=loaded,
+    )
     return StsResult(
         speeds=speeds_arr,
-        n=int(n),
+        n=n,
         p_stable=np.array([s[0] for s in stats]),
         ci=np.array([s[1] for s in stats]),
         n_stable=np.array([s[2] for s in stats]),
@@ -251,23 +346,83 @@ def monte_carlo(
         y_trace=np.stack(results["y"]) if keep_traces else None,
         trace_x=np.stack(trace_x),
         region=tuple(generator.region),
-        settings={
-            "n": int(n),
-            "batch_size": int(batch_size),
-            "generator": type(generator).__name__,
-            "generator_parameters": _generator_parameters(generator),
-            "creep_law": creep_law,
-            "flange": flange,
-            "n_save": n_save,
-            "solver": type(options.solver).__name__,
-            "rtol": options.rtol,
-            "atol": options.atol,
-            "fixed_step": options.fixed_step,
-            "max_steps": options.max_steps,
-            "failure_policy": failure_policy,
-            "mean_solver_steps": [float(np.mean(s)) for s in results["steps"]],
-        },
+        settings=settings,
+        solver_steps=np.stack(results["steps"]),
+        provenance=provenance,
     )
+
+
+def _empty_chunk(n_wheelsets: int, n_trace: int, keep_traces: bool) -> dict[str, np.ndarray]:
+    out = {
+        "min": np.zeros(0), "min_ws": np.zeros((0, n_wheelsets)), "status": np.zeros(0, np.int32),
+        "steps": np.zeros(0, np.int32),
+    }
+    if keep_traces:
+        out.update(margin=np.zeros((0, n_trace, n_wheelsets)), y=np.zeros((0, n_trace, n_wheelsets)))
+    return out
+
+
+def _pad_chunk(chunk: dict[str, np.ndarray], size: int) -> dict[str, np.ndarray]:
+    """The chunk's arrays padded with zeros to `size` realisations (the last chunk is shorter),
+    so every process all-gathers arrays of one shape; the padding is cut off afterwards."""
+    out = {}
+    for k, v in chunk.items():
+        v = np.asarray(v)
+        if k in ("status", "steps"):
+            v = v.astype(np.int32)
+        pad = np.zeros((size - v.shape[0], *v.shape[1:]), dtype=v.dtype)
+        out[k] = np.concatenate([v, pad])
+    return out
+
+
+def run_provenance(vehicle, turnout, generator, key, settings) -> dict:
+    """What produced a result: versions, commit, backend, every input's values and fingerprint."""
+    from . import __version__
+    from ._checkpoint import fingerprint
+
+    key_data = np.asarray(jax.random.key_data(key)).tolist() if jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key) else np.asarray(key).tolist()
+    return {
+        "railjax_version": __version__,
+        "git_commit": _git_commit(),
+        "jax_version": jax.__version__,
+        "jax_backend": jax.default_backend(),
+        "x64": bool(jax.config.jax_enable_x64),
+        "devices": [str(d) for d in jax.local_devices()],
+        "process_count": jax.process_count(),
+        "key_data": key_data,
+        "vehicle": {"layout": vehicle.layout, "parameters": _vehicle_parameters(vehicle)},
+        "turnout": {"name": turnout.name, "x_start_m": turnout.x_start, "dx_m": turnout.dx,
+                    "x_end_m": float(turnout.x_end), "landmarks": [list(l) for l in turnout.landmarks]},
+        "fingerprints": {"vehicle": fingerprint(vehicle), "turnout": fingerprint(turnout),
+                         "generator": fingerprint(generator), "key": fingerprint(key)},
+        "settings": dict(settings),
+    }
+
+
+def _vehicle_parameters(vehicle) -> dict:
+    out = {}
+    for name in vehicle.parameter_names():
+        v = vehicle.get(name)
+        out[name] = None if v is None else float(np.asarray(v))
+    return out
+
+
+def _git_commit() -> str:
+    """The commit of the railjax source tree (with '-dirty' for uncommitted changes), or
+    'unknown' outside a git checkout."""
+    import subprocess
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10)
+        if commit.returncode != 0:
+            return "unknown"
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "."], cwd=here,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return commit.stdout.strip() + ("-dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
 
 
 def _generator_parameters(generator) -> dict:

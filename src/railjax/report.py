@@ -90,7 +90,7 @@ def write_tables(rows, out: Path) -> None:
 
 def write_results_json(result, vehicle, turnout, out: Path, *, seed: int, extra: dict | None = None) -> Path:
     """results.json: per speed (speed_kmh, p_stable, ci_low, ci_high, n, failures), settings,
-    railjax version and every vehicle parameter."""
+    railjax version, every vehicle parameter and the run's provenance (`StsResult.provenance`)."""
     import railjax
 
     params = {}
@@ -108,6 +108,7 @@ def write_results_json(result, vehicle, turnout, out: Path, *, seed: int, extra:
         "settings": result.settings,
         "vehicle": {"layout": vehicle.layout, "parameters": params},
         "track": {"name": turnout.name, "x_start_m": turnout.x_start, "x_end_m": turnout.x_end, "dx_m": turnout.dx},
+        "provenance": result.provenance,
     }
     if extra:
         data.update(extra)

@@ -1,0 +1,147 @@
+"""Results of a Monte Carlo run with their provenance, in formats readable without railjax.
+
+* `results.nc` — an xarray Dataset saved as NetCDF (classic format, written by scipy; opens
+  with xarray, netCDF4, ncdump, MATLAB, ...): per-realisation minimum margins (overall and per
+  wheelset), solver status and steps, the margin / lateral-displacement traces if kept, the
+  per-speed estimates, and the nominal turnout data; attributes carry the provenance (railjax
+  version and git commit, JAX version and backend, every vehicle parameter, the turnout, the
+  seed / key, n, speeds, solver settings), the complex ones as JSON text.
+* `results.json` — the summary table with the same provenance (`railjax.report`).
+* `summary_of_run(DIR)` / `railjax report DIR` — the table of a finished run, or of a partial
+  one from its checkpointed chunks (realisations done so far per speed).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ._units import ms_to_kmh
+from .simulate import STATUS_MESSAGES
+
+NETCDF_FILE = "results.nc"
+SUMMARY_FILE = "results.json"
+
+
+def to_dataset(result, turnout=None, *, seed: int | None = None):
+    """The result as an `xarray.Dataset` (SI units, attribute `units` on every variable)."""
+    import xarray as xr
+
+    s, n = result.min_margin.shape
+    w = result.min_margin_per_wheelset.shape[-1]
+    coords = {
+        "speed": ("speed", np.asarray(result.speeds), {"units": "m s-1", "long_name": "forward speed"}),
+        "speed_kmh": ("speed", np.asarray(ms_to_kmh(result.speeds)), {"units": "km h-1"}),
+        "realisation": ("realisation", np.arange(n), {"long_name": "realisation index k (key fold_in(key, k))"}),
+        "wheelset": ("wheelset", np.arange(1, w + 1), {"long_name": "wheelset number, 1 = rearmost"}),
+    }
+    data = {
+        "min_margin": (("speed", "realisation"), result.min_margin, {"units": "m", "long_name": "minimum flange margin over the crossing and the wheelsets"}),
+        "min_margin_per_wheelset": (("speed", "realisation", "wheelset"), result.min_margin_per_wheelset, {"units": "m"}),
+        "status": (("speed", "realisation"), result.status.astype(np.int32),
+                   {"long_name": "solver status", "flag_values": np.arange(len(STATUS_MESSAGES), dtype=np.int32),
+                    "flag_meanings": " ".join(m.split(":")[0].replace(" ", "_") for m in STATUS_MESSAGES.values())}),
+        "p_stable": (("speed",), result.p_stable, {"long_name": "STS probability P{margin >= 0 throughout}"}),
+        "ci_low": (("speed",), result.ci[:, 0], {"long_name": "95 % Clopper-Pearson lower bound"}),
+        "ci_high": (("speed",), result.ci[:, 1], {"long_name": "95 % Clopper-Pearson upper bound"}),
+        "n_stable": (("speed",), result.n_stable.astype(np.int32), {}),
+        "n_valid": (("speed",), result.n_valid.astype(np.int32), {}),
+        "failures": (("speed",), result.failures.astype(np.int32), {}),
+    }
+    if result.solver_steps is not None:
+        data["solver_steps"] = (("speed", "realisation"), result.solver_steps.astype(np.int32), {"long_name": "accepted solver steps"})
+    if result.margin_trace is not None:
+        coords["trace"] = ("trace", np.arange(result.margin_trace.shape[2]), {"long_name": "trace point"})
+        data["margin_trace"] = (("speed", "realisation", "trace", "wheelset"), result.margin_trace, {"units": "m"})
+        data["lateral_trace"] = (("speed", "realisation", "trace", "wheelset"), result.y_trace,
+                                 {"units": "m", "long_name": "wheelset lateral displacement relative to the track centre line"})
+        data["trace_x"] = (("speed", "trace", "wheelset"), result.trace_x, {"units": "m", "long_name": "wheelset track position"})
+    if turnout is not None:
+        coords["track_x"] = ("track_x", np.asarray(turnout.x), {"units": "m"})
+        for field in ("gauge", "alignment", "vertical_left", "vertical_right", "stiffness_left", "stiffness_right",
+                      "check_clearance_left", "check_clearance_right"):
+            value = np.asarray(getattr(turnout, field))
+            data[f"track_{field}"] = (("track_x",), np.broadcast_to(value, np.shape(turnout.x)),
+                                      {"units": "N m-1" if field.startswith("stiffness") else "m", "long_name": f"nominal turnout {field}"})
+    prov = dict(result.provenance)
+    attrs = {
+        "title": "railjax Monte Carlo stochastic technical stability",
+        "railjax_version": str(prov.get("railjax_version", "")),
+        "git_commit": str(prov.get("git_commit", "")),
+        "jax_version": str(prov.get("jax_version", "")),
+        "jax_backend": str(prov.get("jax_backend", "")),
+        "n": int(result.n),
+        "failure_policy": result.failure_policy,
+        "seed": -1 if seed is None else int(seed),
+        "provenance_json": json.dumps(prov, default=str),
+        "settings_json": json.dumps(result.settings, default=str),
+    }
+    return xr.Dataset({k: (d, np.asarray(v), a) for k, (d, v, a) in data.items()},
+                      coords={k: (d, np.asarray(v), a) for k, (d, v, a) in coords.items()}, attrs=attrs)
+
+
+def write_netcdf(result, out, turnout=None, *, seed: int | None = None) -> Path:
+    """Write `results.nc` to the directory `out` (atomically: temporary file, then rename)."""
+    import os
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / NETCDF_FILE
+    tmp = out / f".{NETCDF_FILE}.tmp"
+    to_dataset(result, turnout, seed=seed).to_netcdf(tmp, engine="scipy")
+    os.replace(tmp, path)
+    return path
+
+
+def summary_of_run(directory) -> dict:
+    """Summary of a run directory: finished (from results.json) or partial (from the chunks).
+
+    Returns {"complete": bool, "settings": ..., "rows": [{speed_kmh, done, n, p_stable, ci_low,
+    ci_high, failures}]}; a partial run's estimates use the realisations finished so far.
+    """
+    from ._checkpoint import ChunkStore, read_run
+    from .montecarlo import sts_from_margins
+
+    directory = Path(directory)
+    summary = directory / SUMMARY_FILE
+    if summary.exists():
+        data = json.loads(summary.read_text())
+        rows = [{"speed_kmh": r["speed_kmh"], "done": r["n"], **r} for r in data["results"]]
+        return {"complete": True, "settings": data.get("settings", {}), "rows": rows, "provenance": data.get("provenance", {})}
+    run = read_run(directory)
+    settings = run["settings"]
+    store = ChunkStore(directory, settings, run["settings_hash"])
+    speeds, n, batch = settings["speeds_m_per_s"], settings["n"], settings["batch_size"]
+    per_speed = {i: [] for i in range(len(speeds))}
+    for si, ci in store.finished():
+        chunk = store.load(si, ci)
+        if chunk is not None and si in per_speed:
+            per_speed[si].append(chunk)
+    rows = []
+    for si, v in enumerate(speeds):
+        chunks = per_speed[si]
+        done = sum(len(c["min"]) for c in chunks)
+        row = {"speed_kmh": float(ms_to_kmh(v)), "done": done, "n": n, "p_stable": float("nan"), "ci_low": float("nan"),
+               "ci_high": float("nan"), "failures": 0}
+        if done:
+            m = np.concatenate([c["min"] for c in chunks])
+            st = np.concatenate([c["status"] for c in chunks])
+            p, (lo, hi), _, _, failures = sts_from_margins(m, st, settings.get("failure_policy", "unstable"))
+            row.update(p_stable=p, ci_low=lo, ci_high=hi, failures=failures)
+        rows.append(row)
+    total_chunks = len(speeds) * -(-n // batch)
+    return {"complete": False, "settings": settings, "rows": rows, "chunks_done": len(store.finished()), "chunks_total": total_chunks}
+
+
+def format_summary(summary: dict) -> str:
+    """The summary as a Markdown table (km/h at this edge)."""
+    head = "| speed [km/h] | done / n | P_STS | 95 % CI | failures |\n|---:|---:|---:|---|---:|"
+    lines = [head]
+    for r in summary["rows"]:
+        ci = f"[{r['ci_low']:.3f}, {r['ci_high']:.3f}]" if np.isfinite(r["ci_low"]) else "—"
+        p = f"{r['p_stable']:.3f}" if np.isfinite(r["p_stable"]) else "—"
+        lines.append(f"| {r['speed_kmh']:.0f} | {r['done']} / {r['n']} | {p} | {ci} | {r['failures']} |")
+    state = "complete" if summary["complete"] else f"partial: {summary['chunks_done']} of {summary['chunks_total']} chunks finished"
+    return f"run {state}\n" + "\n".join(lines)

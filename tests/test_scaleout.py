@@ -1,0 +1,181 @@
+"""Scale-out and long runs: several devices (shard_map), several processes (jax.distributed on
+loopback, gloo), checkpoint / kill / resume, provenance of the results, `railjax report`.
+
+The reference of every check is the single-process, single-device, uninterrupted run with the
+same key: splitting the work over devices, processes or restarts must not change the result.
+"""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+import railjax
+from railjax._checkpoint import ChunkStore, SettingsMismatch, fingerprint
+from railjax.cli import main
+
+from _cases import SPEED, small_case
+
+HERE = Path(__file__).resolve().parent
+WORKER = HERE / "_mc_worker.py"
+CACHE = str(jax.config.jax_compilation_cache_dir)
+
+
+def _env(**extra):
+    env = dict(os.environ, RAILJAX_TEST_CACHE=CACHE, JAX_COMPILATION_CACHE_DIR=CACHE,
+               JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0.5", PYTHONUNBUFFERED="1")
+    env.pop("JAX_NUM_CPU_DEVICES", None)
+    env.update(extra)
+    return env
+
+
+@pytest.fixture(scope="module")
+def reference():
+    """The single-process, single-device run of tests/_mc_worker.py's case (n = 6, batch 3)."""
+    vehicle, track, generator = small_case()
+    assert jax.local_device_count() == 1
+    return railjax.monte_carlo(vehicle, track, [SPEED, 1.2 * SPEED], 6, jax.random.key(0), batch_size=3,
+                               generator=generator, progress=False, n_save=201)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_two_local_devices_shard_the_chunks_and_agree_with_one(tmp_path, reference):
+    out = tmp_path / "devices.npz"
+    subprocess.run([sys.executable, str(WORKER), str(out), "6", "3"], env=_env(JAX_NUM_CPU_DEVICES="2"),
+                   check=True, timeout=300)
+    r = np.load(out)
+    assert int(r["local_devices"]) == 2 and int(r["devices"]) == 2  # the kernel ran under shard_map on 2 devices
+    np.testing.assert_array_equal(r["status"], reference.status)
+    np.testing.assert_array_equal(r["p_stable"], reference.p_stable)
+    # Each device compiles its own shard, so roundoff differs in the last bits and the adaptive
+    # step control carries it on: agreement to 1e-7 m, 50x below the solver's own error (4.6 um,
+    # benchmarks/mc_accuracy.py).
+    np.testing.assert_allclose(r["min_margin"], reference.min_margin, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(r["margin_trace"], reference.margin_trace, rtol=0, atol=1e-7)
+
+
+def test_two_processes_on_loopback_merge_to_the_single_process_result(tmp_path, reference):
+    address = f"127.0.0.1:{_free_port()}"
+    outs = [tmp_path / f"p{i}.npz" for i in range(2)]
+    procs = [subprocess.Popen([sys.executable, str(WORKER), str(outs[i]), "6", "3", address, "2", str(i)], env=_env(),
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) for i in range(2)]
+    logs = []
+    for p in procs:
+        try:
+            logs.append(p.communicate(timeout=300)[0])
+        except subprocess.TimeoutExpired:
+            for q in procs:
+                q.kill()
+            raise
+    assert all(p.returncode == 0 for p in procs), "\n".join(logs)
+    for out in outs:  # every process ends with the whole result
+        r = np.load(out)
+        assert int(r["processes"]) == 2
+        np.testing.assert_array_equal(r["min_margin"], reference.min_margin)
+        np.testing.assert_array_equal(r["status"], reference.status)
+        np.testing.assert_array_equal(r["margin_trace"], reference.margin_trace)
+
+
+def test_checkpoint_resume_in_process_and_settings_mismatch(tmp_path, reference):
+    vehicle, track, generator = small_case()
+    run = lambda key=0, **kw: railjax.monte_carlo(vehicle, track, [SPEED, 1.2 * SPEED], 6, jax.random.key(key), batch_size=3,
+                                                  generator=generator, progress=False, n_save=201, checkpoint_dir=tmp_path, **kw)
+    first = run()
+    files = sorted((tmp_path / "chunks").iterdir())
+    assert [f.name for f in files] == ["s000_c000000.npz", "s000_c000001.npz", "s001_c000000.npz", "s001_c000001.npz"]
+    assert not list(tmp_path.rglob("*.tmp"))  # written atomically: no temporary file left
+    np.testing.assert_array_equal(first.min_margin, reference.min_margin)
+    files[1].unlink()  # as if the run had died before this chunk
+    again = run()
+    assert again.settings["chunks_loaded_from_checkpoint"] == 3
+    np.testing.assert_array_equal(again.min_margin, reference.min_margin)
+    np.testing.assert_array_equal(again.margin_trace, reference.margin_trace)
+    with pytest.raises(SettingsMismatch, match=r"different settings \(differing: fingerprints.key"):
+        run(key=1)
+    with pytest.raises(SettingsMismatch, match="differing: .*rtol"):
+        run(options=railjax.montecarlo.MC_SOLVER_OPTIONS._replace(rtol=1e-5))
+
+
+def test_fingerprint_sees_values_and_static_fields():
+    t = railjax.Track.straight(50.0)
+    assert fingerprint(t) == fingerprint(railjax.Track.straight(50.0))
+    assert fingerprint(t) != fingerprint(railjax.Track.straight(50.0, gauge=1.436))  # a leaf value
+    assert fingerprint(t) != fingerprint(railjax.Track.straight(50.0, dx=0.2))  # a grid (static field)
+    assert fingerprint(jax.random.key(0)) != fingerprint(jax.random.key(1))
+
+
+def test_chunk_from_other_settings_is_refused(tmp_path):
+    a = ChunkStore.open(tmp_path, {"n": 1})
+    a.save(0, 0, {"min": np.zeros(1)})
+    b = ChunkStore(tmp_path, {"n": 2}, "0" * 64)
+    with pytest.raises(SettingsMismatch, match="written with different settings"):
+        b.load(0, 0)
+
+
+STS_ARGS = ["sts", "--layout", "wheelset", "--speeds-kmh", "300", "--realisations", "40", "--batch-size", "2",
+            "--seed", "0", "--quiet", "--no-figures"]
+
+
+def test_cli_run_killed_midway_resumes_to_the_uninterrupted_result(tmp_path, capsys):
+    import xarray as xr
+
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    assert main(STS_ARGS + ["--out", str(whole)]) == 0
+    proc = subprocess.Popen([sys.executable, "-m", "railjax.cli", *STS_ARGS, "--out", str(killed)], env=_env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    chunks = killed / "chunks"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None and len(list(chunks.glob("*.npz"))) < 3:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    done = len(list(chunks.glob("*.npz")))
+    assert proc.returncode == -signal.SIGKILL and 3 <= done < 20, f"killed with {done} of 20 chunks finished"
+    assert not (killed / "results.nc").exists()
+    capsys.readouterr()
+    assert main(["report", str(killed)]) == 0
+    partial = capsys.readouterr().out
+    assert "partial" in partial and f"| 300 | {2 * done} / 40 |" in partial
+
+    assert main(STS_ARGS + ["--out", str(killed)]) == 0
+    assert f"({done} chunks resumed from the checkpoint)" in capsys.readouterr().out
+    a, b = xr.open_dataset(whole / "results.nc"), xr.open_dataset(killed / "results.nc")
+    for name in ("min_margin", "min_margin_per_wheelset", "status", "margin_trace", "lateral_trace", "p_stable", "ci_low"):
+        np.testing.assert_array_equal(a[name].values, b[name].values)
+    assert main(["report", str(killed)]) == 0
+    assert "run complete" in capsys.readouterr().out
+
+    with pytest.raises(SystemExit, match="holds a run with different settings"):
+        main([*STS_ARGS[:-4], "--seed", "1", "--quiet", "--no-figures", "--out", str(killed)])
+
+
+def test_results_carry_their_provenance(tmp_path):
+    import xarray as xr
+
+    out = tmp_path / "run"
+    assert main(STS_ARGS[:6] + ["4", "--batch-size", "2", "--seed", "5", "--quiet", "--no-figures", "--out", str(out)]) == 0
+    ds = xr.open_dataset(out / "results.nc")  # readable without railjax
+    prov = json.loads(ds.attrs["provenance_json"])
+    assert ds.attrs["railjax_version"] == railjax.__version__ and ds.attrs["jax_version"] == jax.__version__
+    assert ds.attrs["jax_backend"] == "cpu" and ds.attrs["seed"] == 5 and ds.attrs["git_commit"]
+    assert prov["vehicle"]["layout"] == "wheelset" and prov["vehicle"]["parameters"]["wheelset_mass"] == 1850.0
+    assert prov["key_data"] == np.asarray(jax.random.key_data(jax.random.key(5))).tolist()
+    assert prov["settings"]["rtol"] == railjax.montecarlo.MC_SOLVER_OPTIONS.rtol and prov["settings"]["n"] == 4
+    assert ds["status"].shape == (1, 4) and ds["min_margin"].attrs["units"] == "m"
+    np.testing.assert_allclose(ds["speed"].values, [300 / 3.6])
+    np.testing.assert_array_equal(ds["track_gauge"].values, np.asarray(railjax.Turnout.default().gauge))
+    summary = json.loads((out / "results.json").read_text())
+    assert summary["provenance"]["git_commit"] == ds.attrs["git_commit"] and summary["seed"] == 5
