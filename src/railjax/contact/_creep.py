@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 
@@ -40,7 +41,7 @@ class CreepForces(NamedTuple):
     spin_moment: Float[Array, "... 2"]
 
 
-_SIDE = jnp.array([1.0, -1.0])  # left wheel at y = +b, right at y = -b
+_SIDE = np.array([1.0, -1.0])  # left wheel at y = +b, right at y = -b (numpy: importing railjax must not start the JAX backend)
 
 
 def wheelset_creepages(

@@ -17,8 +17,9 @@ RAIL_60E1_BENDING_STIFFNESS = 2.1e11 * 3.0383e-5
 
 def winkler_point_stiffness(bending_stiffness, foundation_modulus):
     """Point stiffness K = 2 (4 EI)^(1/4) k^(3/4) (N/m) of a rail (EI, N m^2) on a Winkler
-    foundation (k, N/m^2)."""
-    return 2.0 * (4.0 * jnp.asarray(bending_stiffness)) ** 0.25 * jnp.asarray(foundation_modulus) ** 0.75
+    foundation (k, N/m^2). Plain arithmetic: floats stay floats (module constants are computed
+    at import without starting the JAX backend), arrays and tracers stay arrays."""
+    return 2.0 * (4.0 * bending_stiffness) ** 0.25 * foundation_modulus**0.75
 
 
 def winkler_foundation_modulus(bending_stiffness, point_stiffness):
