@@ -28,6 +28,7 @@ from typing import NamedTuple
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from ..contact import (
@@ -46,7 +47,7 @@ from ._layout import ROLL, YAW, Y, Z, Layout, make_layout
 
 CREEP_LAWS = ("linear", "vermeulen_johnson")
 FLANGE_MODELS = ("smooth", "hard")
-_SIDE = jnp.array([1.0, -1.0])
+_SIDE = np.array([1.0, -1.0])  # numpy: importing railjax must not start the JAX backend
 
 
 class ContactState(NamedTuple):
