@@ -179,3 +179,11 @@ def test_results_carry_their_provenance(tmp_path):
     np.testing.assert_array_equal(ds["track_gauge"].values, np.asarray(railjax.Turnout.default().gauge))
     summary = json.loads((out / "results.json").read_text())
     assert summary["provenance"]["git_commit"] == ds.attrs["git_commit"] and summary["seed"] == 5
+
+
+def test_importing_railjax_does_not_start_the_jax_backend():
+    # jax.distributed.initialize must come before the backend starts (jax raises otherwise), and
+    # users import railjax first: no JAX computation may run at import time.
+    code = "import jax._src.xla_bridge as xb, railjax, railjax.cli, railjax.distributed; print(sorted(xb._backends))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=_env()).stdout
+    assert out.strip() == "[]"
