@@ -91,12 +91,12 @@ def softmin(values, temperature, axis=None):
 
 
 @eqx.filter_jit
-def _realisation_margins(vehicle, turnout, generator, key, indices, speed, duration, n_save, options, creep_law, flange):
+def _realisation_margins(vehicle, turnout, generator, key, indices, speed, duration, n_save, options, creep_law, flange, adjoint=None):
     from ..montecarlo import _crossing_margins
 
     def one(index):
         track = generator.realisation(turnout, key, index)
-        margin, _, status, _ = _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_law, flange)
+        margin, _, status, _ = _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_law, flange, adjoint)
         return margin, status
 
     return jax.vmap(one)(indices)
@@ -117,13 +117,16 @@ def smooth_sts_probability(
     creep_law: str = "linear",
     flange: str = "smooth",
     options=None,
+    adjoint=None,
     return_margins: bool = False,
 ):
     """Smooth STS surrogate P~ = mean_omega sigmoid(softmin_{t,i}(m) / tau), differentiable
     with respect to every Vehicle parameter and the turnout data.
 
     **Arguments:** as `monte_carlo` for one speed (m/s) and realisations 0..n-1 of `key`;
-    temperature tau (m): width of the sigmoid; softmin_temperature s (m, default tau / 10).
+    temperature tau (m): width of the sigmoid; softmin_temperature s (m, default tau / 10);
+    adjoint: diffrax adjoint of the solves (default `diffrax.RecursiveCheckpointAdjoint()`,
+    reverse mode; `diffrax.ForwardMode()` for `jax.jvp` / `jax.jacfwd`).
     A failed realisation (status != 0) contributes 0 (it cannot certify one-point contact).
     Known limitation: a realisation whose state became non-finite makes the *gradient* NaN
     (the backward pass multiplies its masked zero cotangent by NaN); check `status` with
@@ -146,7 +149,7 @@ def smooth_sts_probability(
         duration = default_duration(vehicle, turnout, speed)
     margins, status = _realisation_margins(
         vehicle, turnout, generator, key, jnp.arange(n), jnp.asarray(speed, dtype=float),
-        jnp.asarray(duration, dtype=float), n_save, options, creep_law, flange,
+        jnp.asarray(duration, dtype=float), n_save, options, creep_law, flange, adjoint,
     )
     ok = status == 0
     soft = softmin(jnp.where(ok[:, None, None], margins, 0.0).reshape(n, -1), s, axis=-1)
