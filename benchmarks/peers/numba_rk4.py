@@ -1,0 +1,521 @@
+"""numba peer: a hand port of railjax's equations of motion and a parallel fixed-step RK4.
+
+`rhs` is a line-by-line port of `railjax.vehicle.VehicleDynamics.evaluate`
+(src/railjax/vehicle/_dynamics.py; the equations in docs/model.md sections 2-4), generic over
+the layout's element lists (wheelset, bogie and coach layouts):
+
+* C1 Catmull-Rom (cubic Hermite) interpolation of the track data (`railjax.track.hermite_uniform`);
+* conical contact geometry with its rate (the JVP of `ConicalGeometry`), total wheelset roll and
+  roll rate including the rails' cross-level;
+* every primary and secondary spring-damper between rotated attachment points, and the preload
+  moments (theta x r) x F of the static loads at rotated attachment points;
+* flange contact with softplus / sigmoid smoothing (`railjax.contact.flange_force`) and
+  check-rail clearances, the flange margin;
+* normal loads from the track spring-damper and the roll-moment load transfer, smooth positive
+  part (softplus, width 0.01 Q0);
+* creepages (`wheelset_creepages`), Kalker's linear creep forces with the Hertz load scaling of
+  the coefficients f_ij(N) = f_ij(Q0) (N/Q0)^p, optional Vermeulen-Johnson saturation;
+* lateral components of the normal loads, wheelset generalised forces, diagonal mass matrix.
+
+The Kalker reference coefficients f_ij(Q0) are precomputed by railjax
+(`reference_creep_coefficients`, in `common.build_problem`). Operations are written in the order
+JAX evaluates them, so the right-hand side agrees with railjax's to rounding
+(tests/test_peers.py checks 1e-9 relative).
+
+`rk4_batch` integrates many realisations with a fixed-step classical RK4, `numba.prange` over
+realisations (all cores), and records the Monte-Carlo quantity: the minimum flange margin per
+wheelset over the saved instants t_k = duration k / (n_save - 1) (railjax's `monte_carlo` grid),
+each save interval divided into `substeps` RK4 steps (so the saved instants are step points and
+no interpolation is needed); optionally the margin trace.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .common import (
+    E_C,
+    E_K,
+    E_PRE,
+    E_RLO,
+    E_RUP,
+    I_NB,
+    I_NDOF,
+    I_NE,
+    I_NSAMP,
+    I_NSCALAR,
+    I_NW,
+    I_SATURATE,
+    I_SMOOTH,
+    P_B,
+    P_CF,
+    P_DAMP,
+    P_DECEL,
+    P_DELTA,
+    P_DX,
+    P_E11,
+    P_EPS,
+    P_F11,
+    P_FACE,
+    P_KF,
+    P_KREF_L,
+    P_KREF_R,
+    P_LAM,
+    P_MU,
+    P_NSCALAR,
+    P_Q0,
+    P_R0,
+    P_RHD,
+    P_SIGMA,
+    P_SPEED,
+    P_X0,
+    P_XSTART,
+    Q_CLL,
+    Q_CLR,
+    Q_KL,
+    Q_KR,
+    Q_NCOL,
+    Q_PSI,
+    Q_PSID,
+    Q_ROLL,
+    Q_ROLLRATE,
+    Q_U,
+    Q_UD,
+    Q_V,
+    Q_VERT,
+    Q_VERTRATE,
+    TC_ALIGN,
+    TC_KL,
+    TC_KR,
+    TC_ZL,
+    TC_ZR,
+    TR_CCL,
+    TR_CCR,
+    TR_GAUGE,
+    Problem,
+)
+
+_JIT = {"cache": True, "fastmath": False, "nogil": True}
+
+
+# ----------------------------------------------------------------------------- small helpers
+@numba.njit(inline="always", **_JIT)
+def _softplus(x):
+    # jax.nn.softplus = logaddexp(x, 0) = max(x, 0) + log1p(exp(-|x|))
+    return max(x, 0.0) + math.log1p(math.exp(-abs(x)))
+
+
+@numba.njit(inline="always", **_JIT)
+def _sigmoid(x):
+    return 1.0 / (1.0 + math.exp(-x))
+
+
+@numba.njit(inline="always", **_JIT)
+def _locate(x, x_start, dx, n):
+    """Interval index i and local coordinate t of x on the uniform grid (railjax.track.hermite_uniform)."""
+    s = (x - x_start) / dx
+    s_c = min(max(s, 0.0), n - 1 - 1e-12)
+    i = math.floor(s_c)  # an integer in numba, as in Python
+    return s, i, s_c - i
+
+
+@numba.njit(inline="always", **_JIT)
+def _hermite(v, s, i, t, dx, n):
+    """Value, first and second derivative of the C1 Catmull-Rom cubic through v at (s, i, t)."""
+    p0 = v[i - 1] if i >= 1 else v[0]
+    p1 = v[i]
+    p2 = v[i + 1]
+    p3 = v[min(i + 2, n - 1)]
+    m1 = 0.5 * (p2 - p0)
+    m2 = 0.5 * (p3 - p1)
+    t2 = t * t
+    t3 = t * t * t
+    f = (2 * t3 - 3 * t2 + 1) * p1 + (t3 - 2 * t2 + t) * m1 + (-2 * t3 + 3 * t2) * p2 + (t3 - t2) * m2
+    df = (6 * t2 - 6 * t) * p1 + (3 * t2 - 4 * t + 1) * m1 + (-6 * t2 + 6 * t) * p2 + (3 * t2 - 2 * t) * m2
+    d2f = (12 * t - 6) * p1 + (6 * t - 4) * m1 + (-12 * t + 6) * p2 + (6 * t - 2) * m2
+    if s < 0.0:
+        f = v[0]
+    elif s > n - 1:
+        f = v[n - 1]
+    if s >= 0.0 and s <= n - 1:
+        df = df / dx
+        d2f = d2f / dx**2
+    else:
+        df = 0.0
+        d2f = 0.0
+    return f, df, d2f
+
+
+# ----------------------------------------------------------------------------- right-hand side
+@numba.njit(**_JIT)
+def rhs(t, y, out, margin, P, I, E, Tc, Tr, S):
+    """dy/dt of `VehicleDynamics.evaluate` into `out` (2 n_dof,) and the flange margins (W,) into `margin`.
+
+    P, I, E, Tc: `common.Problem` arrays; Tr: (3, n_samples) gauge and check-rail clearances of
+    one realisation; S: scratch (3 nb + W, 13), see `scratch`.
+    """
+    n = I[I_NDOF]
+    nb = I[I_NB]
+    nw = I[I_NW]
+    ne = I[I_NE]
+    ns = I[I_NSAMP]
+    o_db = I_NSCALAR
+    o_dc = o_db + n
+    o_ws = o_dc + n
+    o_lo = o_ws + nw
+    o_up = o_lo + ne
+    o_off = P_NSCALAR
+    o_mass = P_NSCALAR + nw
+    R_POSE, R_RATE, R_WR, R_WS = 0, nb, 2 * nb, 3 * nb
+
+    for i in range(3 * nb):
+        for c in range(6):
+            S[i, c] = 0.0
+    for d in range(n):
+        S[R_POSE + I[o_db + d], I[o_dc + d]] = y[d]
+        S[R_RATE + I[o_db + d], I[o_dc + d]] = y[n + d]
+
+    speed = P[P_SPEED]
+    decel = P[P_DECEL]
+    V = speed - decel * t
+    pos = P[P_X0] + speed * t - 0.5 * decel * t * t
+    b = P[P_B]
+    r0 = P[P_R0]
+    lam = P[P_LAM]
+    x_start = P[P_XSTART]
+    dxg = P[P_DX]
+    rhd = P[P_RHD]
+
+    # track under each wheelset, kinematics relative to the track, contact geometry
+    for w in range(nw):
+        bi = I[o_ws + w]
+        x = pos + P[o_off + w]
+        s, i, tt = _locate(x, x_start, dxg, ns)
+        gauge = _hermite(Tr[TR_GAUGE], s, i, tt, dxg, ns)[0]
+        al, al_d, al_dd = _hermite(Tc[TC_ALIGN], s, i, tt, dxg, ns)
+        zl, dzl, _ = _hermite(Tc[TC_ZL], s, i, tt, dxg, ns)
+        zr, dzr, _ = _hermite(Tc[TC_ZR], s, i, tt, dxg, ns)
+        kl = _hermite(Tc[TC_KL], s, i, tt, dxg, ns)[0]
+        kr = _hermite(Tc[TC_KR], s, i, tt, dxg, ns)[0]
+        ccl = _hermite(Tr[TR_CCL], s, i, tt, dxg, ns)[0]
+        ccr = _hermite(Tr[TR_CCR], s, i, tt, dxg, ns)[0]
+        cross_level = (zl - zr) / (2.0 * rhd)
+        cross_level_rate = (dzl - dzr) / (2.0 * rhd)
+
+        u = S[R_POSE + bi, 1] - al
+        ud = S[R_RATE + bi, 1] - V * al_d
+        psi_rel = S[R_POSE + bi, 5] - al_d
+        psid_rel = S[R_RATE + bi, 5] - V * al_dd
+        roll = P[P_SIGMA] * lam * u / b
+        roll_rate_geo = P[P_SIGMA] * lam * ud / b  # d(roll)/dt (the JVP of the geometry)
+        roll_total = roll + cross_level
+        roll_rate = roll_rate_geo + V * cross_level_rate
+        S[R_POSE + bi, 3] = roll_total
+        S[R_RATE + bi, 3] = roll_rate
+
+        gap = 0.5 * (gauge - P[P_FACE])
+        cll = min(gap, ccl)
+        clr = min(gap, ccr)
+        margin[w] = min(cll - u, clr + u)
+
+        q = R_WS + w
+        S[q, Q_U] = u
+        S[q, Q_UD] = ud
+        S[q, Q_PSI] = psi_rel
+        S[q, Q_PSID] = psid_rel
+        S[q, Q_ROLL] = roll_total
+        S[q, Q_ROLLRATE] = roll_rate
+        S[q, Q_CLL] = cll
+        S[q, Q_CLR] = clr
+        S[q, Q_VERT] = 0.5 * (zl + zr)
+        S[q, Q_VERTRATE] = 0.5 * (dzl + dzr)
+        S[q, Q_KL] = kl
+        S[q, Q_KR] = kr
+        S[q, Q_V] = V
+
+    # suspension: F = K (d_up - d_lo) + C (v_up - v_lo) on the lower body; moments r x F;
+    # accumulated in railjax's order (all lower bodies, then all upper bodies, then preloads)
+    for pass_ in range(4):
+        for e in range(ne):
+            lo = I[o_lo + e]
+            up = I[o_up + e]
+            rl0, rl1, rl2 = E[e, E_RLO], E[e, E_RLO + 1], E[e, E_RLO + 2]
+            ru0, ru1, ru2 = E[e, E_RUP], E[e, E_RUP + 1], E[e, E_RUP + 2]
+            if pass_ < 2:
+                a0, a1, a2 = S[R_POSE + lo, 3], S[R_POSE + lo, 4], S[R_POSE + lo, 5]
+                d_lo0 = S[R_POSE + lo, 0] + (a1 * rl2 - a2 * rl1)
+                d_lo1 = S[R_POSE + lo, 1] + (a2 * rl0 - a0 * rl2)
+                d_lo2 = S[R_POSE + lo, 2] + (a0 * rl1 - a1 * rl0)
+                a0, a1, a2 = S[R_POSE + up, 3], S[R_POSE + up, 4], S[R_POSE + up, 5]
+                d_up0 = S[R_POSE + up, 0] + (a1 * ru2 - a2 * ru1)
+                d_up1 = S[R_POSE + up, 1] + (a2 * ru0 - a0 * ru2)
+                d_up2 = S[R_POSE + up, 2] + (a0 * ru1 - a1 * ru0)
+                a0, a1, a2 = S[R_RATE + lo, 3], S[R_RATE + lo, 4], S[R_RATE + lo, 5]
+                v_lo0 = S[R_RATE + lo, 0] + (a1 * rl2 - a2 * rl1)
+                v_lo1 = S[R_RATE + lo, 1] + (a2 * rl0 - a0 * rl2)
+                v_lo2 = S[R_RATE + lo, 2] + (a0 * rl1 - a1 * rl0)
+                a0, a1, a2 = S[R_RATE + up, 3], S[R_RATE + up, 4], S[R_RATE + up, 5]
+                v_up0 = S[R_RATE + up, 0] + (a1 * ru2 - a2 * ru1)
+                v_up1 = S[R_RATE + up, 1] + (a2 * ru0 - a0 * ru2)
+                v_up2 = S[R_RATE + up, 2] + (a0 * ru1 - a1 * ru0)
+                f0 = E[e, E_K] * (d_up0 - d_lo0) + E[e, E_C] * (v_up0 - v_lo0)
+                f1 = E[e, E_K + 1] * (d_up1 - d_lo1) + E[e, E_C + 1] * (v_up1 - v_lo1)
+                f2 = E[e, E_K + 2] * (d_up2 - d_lo2) + E[e, E_C + 2] * (v_up2 - v_lo2)
+                if pass_ == 0:  # on the lower body: F, r_lo x F
+                    r = R_WR + lo
+                    S[r, 0] += f0
+                    S[r, 1] += f1
+                    S[r, 2] += f2
+                    S[r, 3] += rl1 * f2 - rl2 * f1
+                    S[r, 4] += rl2 * f0 - rl0 * f2
+                    S[r, 5] += rl0 * f1 - rl1 * f0
+                else:  # on the upper body: -F, r_up x (-F)
+                    r = R_WR + up
+                    g0, g1, g2 = -f0, -f1, -f2
+                    S[r, 0] += g0
+                    S[r, 1] += g1
+                    S[r, 2] += g2
+                    S[r, 3] += ru1 * g2 - ru2 * g1
+                    S[r, 4] += ru2 * g0 - ru0 * g2
+                    S[r, 5] += ru0 * g1 - ru1 * g0
+            else:
+                # preload (0, 0, +pre) on the upper body, (0, 0, -pre) on the lower body, acting at
+                # the rotated attachment point: moment (theta x r) x F
+                if pass_ == 2:
+                    bo, r0_, r1_, r2_, fz = up, ru0, ru1, ru2, E[e, E_PRE]
+                else:
+                    bo, r0_, r1_, r2_, fz = lo, rl0, rl1, rl2, -E[e, E_PRE]
+                a0, a1, a2 = S[R_POSE + bo, 3], S[R_POSE + bo, 4], S[R_POSE + bo, 5]
+                w0 = a1 * r2_ - a2 * r1_
+                w1 = a2 * r0_ - a0 * r2_
+                w2 = a0 * r1_ - a1 * r0_
+                r = R_WR + bo
+                S[r, 3] += w1 * fz - w2 * 0.0
+                S[r, 4] += w2 * 0.0 - w0 * fz
+                S[r, 5] += w0 * 0.0 - w1 * 0.0
+
+    # wheel-rail contact of each wheelset
+    q0 = P[P_Q0]
+    width = 0.01 * q0
+    kf = P[P_KF]
+    cf = P[P_CF]
+    delta = P[P_DELTA]
+    smooth = I[I_SMOOTH] != 0
+    defl0_l = q0 / P[P_KREF_L]
+    defl0_r = q0 / P[P_KREF_R]
+    damp = P[P_DAMP]
+    eps = P[P_EPS]
+    for w in range(nw):
+        bi = I[o_ws + w]
+        q = R_WS + w
+        u = S[q, Q_U]
+        ud = S[q, Q_UD]
+        psi_rel = S[q, Q_PSI]
+        psid_rel = S[q, Q_PSID]
+        roll_total = S[q, Q_ROLL]
+        roll_rate = S[q, Q_ROLLRATE]
+
+        # flange contact
+        p_l = u - S[q, Q_CLL]
+        p_r = -u - S[q, Q_CLR]
+        if smooth:
+            fl_l = -kf * (delta * _softplus(p_l / delta)) - cf * ud * _sigmoid(p_l / delta)
+            fl_r = kf * (delta * _softplus(p_r / delta)) - cf * ud * _sigmoid(p_r / delta)
+        else:
+            fl_l = -kf * max(p_l, 0.0) - cf * ud * (1.0 if p_l > 0 else 0.0)
+            fl_r = kf * max(p_r, 0.0) - cf * ud * (1.0 if p_r > 0 else 0.0)
+
+        # normal loads: track spring-damper + roll-moment load transfer, smooth positive part
+        vert_minus_z = S[q, Q_VERT] - S[R_POSE + bi, 2]
+        defl_rate = V * S[q, Q_VERTRATE] - S[R_RATE + bi, 2]
+        spring_l = S[q, Q_KL] * (defl0_l + vert_minus_z) + damp * defl_rate
+        spring_r = S[q, Q_KR] * (defl0_r + vert_minus_z) + damp * defl_rate
+        roll_moment = S[R_WR + bi, 3] + r0 * (fl_l + fl_r)
+        transfer = roll_moment / (2.0 * b)  # load transfer, - s_j M_x / (2 b) with s = +1 left, -1 right
+        n_l = width * _softplus((spring_l - transfer) / width)
+        n_r = width * _softplus((spring_r + transfer) / width)
+
+        # creepages
+        dgamma = eps * u / b
+        gam_l = lam + dgamma
+        gam_r = lam - dgamma
+        dr = lam * u
+        # (sign flips are exact: the same floating-point values as railjax's s_j = +1 / -1 products)
+        lat = (ud + r0 * roll_rate) / V - psi_rel
+        lon_l = -dr / r0 - b * psid_rel / V
+        lon_r = dr / r0 + b * psid_rel / V
+        spin_l = psid_rel / V - gam_l / r0
+        spin_r = psid_rel / V + gam_r / r0
+
+        # Kalker linear creep forces, coefficients scaled with the load (Hertz)
+        ratio_l = max(n_l / q0, 1e-9)
+        ratio_r = max(n_r / q0, 1e-9)
+        f11l = P[P_F11] * ratio_l ** P[P_E11]
+        f22l = P[P_F11 + 1] * ratio_l ** P[P_E11 + 1]
+        f23l = P[P_F11 + 2] * ratio_l ** P[P_E11 + 2]
+        f33l = P[P_F11 + 3] * ratio_l ** P[P_E11 + 3]
+        f11r = P[P_F11] * ratio_r ** P[P_E11]
+        f22r = P[P_F11 + 1] * ratio_r ** P[P_E11 + 1]
+        f23r = P[P_F11 + 2] * ratio_r ** P[P_E11 + 2]
+        f33r = P[P_F11 + 3] * ratio_r ** P[P_E11 + 3]
+        fx_l = -f11l * lon_l
+        fx_r = -f11r * lon_r
+        fy_l = -f22l * lat - f23l * spin_l
+        fy_r = -f22r * lat - f23r * spin_r
+        mz_l = f23l * lat - f33l * spin_l
+        mz_r = f23r * lat - f33r * spin_r
+        if I[I_SATURATE] != 0:  # Vermeulen-Johnson
+            sc_l = _vj_factor(fx_l, fy_l, P[P_MU] * n_l)
+            sc_r = _vj_factor(fx_r, fy_r, P[P_MU] * n_r)
+            fx_l, fy_l, mz_l = fx_l * sc_l, fy_l * sc_l, mz_l * sc_l
+            fx_r, fy_r, mz_r = fx_r * sc_r, fy_r * sc_r, mz_r * sc_r
+
+        normal_lateral = -n_l * math.sin(gam_l + roll_total) + n_r * math.sin(gam_r - roll_total)
+        f_lat = (fy_l + fy_r) + normal_lateral + fl_l + fl_r
+        m_yaw = (-b * fx_l + mz_l) + (b * fx_r + mz_r)
+        f_vert = (n_l + n_r) - 2.0 * q0
+        S[R_WR + bi, 1] += f_lat
+        S[R_WR + bi, 2] += f_vert
+        S[R_WR + bi, 5] += m_yaw
+
+    for d in range(n):
+        out[d] = y[n + d]
+        out[n + d] = S[R_WR + I[o_db + d], I[o_dc + d]] / P[o_mass + d]
+
+
+@numba.njit(inline="always", **_JIT)
+def _vj_factor(fx, fy, friction_limit):
+    sq = fx * fx + fy * fy
+    mag = math.sqrt(sq) if sq > 0 else 0.0
+    limit = max(friction_limit, 1e-12)
+    tau = mag / limit
+    if tau < 3.0:
+        return 1.0 - tau / 3.0 + tau**2 / 27.0
+    return 1.0 / max(tau, 3.0)
+
+
+@numba.njit(**_JIT)
+def scratch(I):
+    """Scratch array for `rhs`: rows pose, rate, wrench of each body, then one row per wheelset."""
+    return np.zeros((3 * I[I_NB] + I[I_NW], Q_NCOL))
+
+
+@numba.njit(**_JIT)
+def rhs_alloc(t, y, P, I, E, Tc, Tr):
+    """`rhs` returning a new dy/dt array (for scipy.integrate.solve_ivp)."""
+    out = np.empty_like(y)
+    margin = np.empty(I[I_NW])
+    rhs(t, y, out, margin, P, I, E, Tc, Tr, scratch(I))
+    return out
+
+
+@numba.njit(**_JIT)
+def margins_at(ts, ys, P, I, E, Tc, Tr):
+    """Flange margins (T, W) of states ys (T, 2 n_dof) at times ts (T,)."""
+    nw = I[I_NW]
+    out = np.empty(ys.shape[1])
+    S = scratch(I)
+    m = np.empty((ts.shape[0], nw))
+    for k in range(ts.shape[0]):
+        rhs(ts[k], ys[k], out, m[k], P, I, E, Tc, Tr, S)
+    return m
+
+
+# ----------------------------------------------------------------------------- fixed-step RK4
+@numba.njit(**_JIT)
+def rk4_crossing(P, I, E, Tc, Tr, y0, duration, n_save, substeps, min_margin, trace, keep_trace):
+    """One crossing: RK4 with `substeps` steps per save interval; per-wheelset minimum margin
+    over the saved instants into min_margin (W,), the margins into trace (n_save, W) if keep_trace."""
+    N = y0.shape[0]
+    nw = I[I_NW]
+    y = y0.copy()
+    k1 = np.empty(N)
+    k2 = np.empty(N)
+    k3 = np.empty(N)
+    k4 = np.empty(N)
+    tmp = np.empty(N)
+    m = np.empty(nw)
+    dummy = np.empty(nw)
+    S = scratch(I)
+    for w in range(nw):
+        min_margin[w] = np.inf
+    for k in range(n_save - 1):
+        t0 = duration * k / (n_save - 1)
+        t1 = duration * (k + 1) / (n_save - 1)
+        h = (t1 - t0) / substeps
+        hh = 0.5 * h
+        h6 = h / 6.0
+        for j in range(substeps):
+            t = t0 + j * h
+            if j == 0:
+                rhs(t, y, k1, m, P, I, E, Tc, Tr, S)  # margins at the saved instant t_k
+                for w in range(nw):
+                    min_margin[w] = min(min_margin[w], m[w])
+                    if keep_trace:
+                        trace[k, w] = m[w]
+            else:
+                rhs(t, y, k1, dummy, P, I, E, Tc, Tr, S)
+            for i in range(N):
+                tmp[i] = y[i] + hh * k1[i]
+            rhs(t + hh, tmp, k2, dummy, P, I, E, Tc, Tr, S)
+            for i in range(N):
+                tmp[i] = y[i] + hh * k2[i]
+            rhs(t + hh, tmp, k3, dummy, P, I, E, Tc, Tr, S)
+            for i in range(N):
+                tmp[i] = y[i] + h * k3[i]
+            rhs(t + h, tmp, k4, dummy, P, I, E, Tc, Tr, S)
+            for i in range(N):
+                y[i] = y[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    t_end = duration * (n_save - 1) / (n_save - 1)
+    rhs(t_end, y, k1, m, P, I, E, Tc, Tr, S)
+    for w in range(nw):
+        min_margin[w] = min(min_margin[w], m[w])
+        if keep_trace:
+            trace[n_save - 1, w] = m[w]
+    ok = True
+    for i in range(N):
+        if not np.isfinite(y[i]):
+            ok = False
+    return ok
+
+
+@numba.njit(parallel=True, **_JIT)
+def rk4_batch(P, I, E, Tc, Tr, y0, duration, n_save, substeps, min_margin, trace, keep_trace, ok):
+    """`rk4_crossing` for every realisation Tr[r] (prange: one realisation per thread at a time)."""
+    for r in numba.prange(Tr.shape[0]):
+        ok[r] = rk4_crossing(P, I, E, Tc, Tr[r], y0, duration, n_save, substeps, min_margin[r],
+                             trace[r] if keep_trace else trace[0], keep_trace)
+
+
+def run(problem: Problem, Tr: np.ndarray, substeps: int, *, n_save: int = 1001, keep_trace: bool = False):
+    """Integrate every realisation of Tr (n, 3, n_samples) with RK4 of step duration / ((n_save - 1) substeps).
+
+    Returns (min_margin (n, W), trace (n, n_save, W) or None, ok (n,) bool).
+    """
+    Tr = np.ascontiguousarray(Tr, dtype=float)
+    nr = Tr.shape[0]
+    W = problem.n_wheelsets
+    min_margin = np.empty((nr, W))
+    trace = np.empty((nr if keep_trace else 1, n_save, W))
+    ok = np.empty(nr, dtype=np.bool_)
+    rk4_batch(problem.P, problem.I, problem.E, problem.Tc, Tr, problem.y0, problem.duration, n_save, int(substeps),
+              min_margin, trace, keep_trace, ok)
+    return min_margin, (trace if keep_trace else None), ok
+
+
+def step_size(problem: Problem, substeps: int, n_save: int = 1001) -> float:
+    """The RK4 step of `substeps` steps per save interval, s."""
+    return problem.duration / (n_save - 1) / substeps
+
+
+def evaluate(problem: Problem, t: float, y: np.ndarray, Tr: np.ndarray | None = None):
+    """(dy/dt, margins) at one state (for tests): the numba port of `VehicleDynamics.evaluate`."""
+    Tr = problem.Tr0 if Tr is None else np.ascontiguousarray(Tr, dtype=float)
+    out = np.empty_like(y)
+    margin = np.empty(problem.n_wheelsets)
+    rhs(float(t), np.ascontiguousarray(y, dtype=float), out, margin, problem.P, problem.I, problem.E, problem.Tc, Tr,
+        scratch(problem.I))
+    return out, margin

@@ -1,0 +1,129 @@
+"""Peer implementations of the Monte-Carlo crossing (benchmarks/peers/, issue 5) compute what
+railjax computes, so that benchmarks/monte_carlo.py compares like with like.
+
+(a) The numba right-hand side is a port of `VehicleDynamics.evaluate`
+    (src/railjax/vehicle/_dynamics.py, equations in docs/model.md sections 2-4): identical
+    equations, so dy/dt and the flange margins agree to rounding (1e-9 relative) at random
+    states and times, on a gauge realisation, in the check-rail zone and in flange contact.
+(b) numba RK4 and the lax.scan RK4 of railjax's own `evaluate` use the same fixed step, save
+    grid and operation order: the minimum margins agree to 1e-9 m (rounding only).
+(c) Every peer agrees with `railjax.monte_carlo` (default path) on realisations 0 and 1 over
+    the full turnout crossing within the integrators' errors: railjax default's largest
+    min-margin error is 3-5 um against rtol 1e-9 (benchmarks/monte_carlo.py; docs/model.md
+    section 7: 4.6 um on the trace), the RK4 step is chosen so that its error is no larger, and
+    solve_ivp runs at railjax's tolerances (3.5 um measured): 20 um is twice their sum.
+"""
+
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import railjax
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from benchmarks.peers import common, scan_rk4
+
+SPEED = railjax.kmh_to_ms(300.0)
+KEY = 0
+REALISATIONS = (0, 1)
+PEER_TOLERANCE = 20e-6  # m, see the module docstring (c)
+
+
+def _numba():
+    pytest.importorskip("numba")
+    from benchmarks.peers import numba_rk4, solve_ivp_loop
+
+    return numba_rk4, solve_ivp_loop
+
+
+@pytest.fixture(scope="module")
+def problem(coach, turnout):
+    p = common.build_problem(coach, turnout, SPEED)
+    common.initial_state_check(p)  # railjax.initial_state: static equilibrium
+    return p
+
+
+@pytest.fixture(scope="module")
+def realisations(turnout):
+    return common.realisation_arrays(turnout, jax.random.key(KEY), np.asarray(REALISATIONS))
+
+
+@pytest.fixture(scope="module")
+def railjax_min_margins(coach, turnout):
+    r = railjax.monte_carlo(coach, turnout, [SPEED], len(REALISATIONS), jax.random.key(KEY), progress=False,
+                            keep_traces=False)
+    assert np.all(r.status == 0)
+    return r.min_margin_per_wheelset[0]  # (n, W)
+
+
+@pytest.fixture(scope="module")
+def scan_min_margins(coach, turnout, problem):
+    m, _, ok = scan_rk4.run(coach, turnout, SPEED, problem.duration, len(REALISATIONS), jax.random.key(KEY),
+                            common.DEFAULT_SUBSTEPS, unroll=False)
+    assert ok.all()
+    return m
+
+
+@pytest.fixture(scope="module")
+def numba_min_margins(problem, realisations):
+    numba_rk4, _ = _numba()
+    m, _, ok = numba_rk4.run(problem, realisations, common.DEFAULT_SUBSTEPS)
+    assert ok.all()
+    return m
+
+
+def test_realisations_are_railjax(turnout, realisations):
+    track = railjax.IndependentNormalGauge().realisation(turnout, jax.random.key(KEY), REALISATIONS[1])
+    np.testing.assert_array_equal(realisations[1, common.TR_GAUGE], np.asarray(track.gauge))
+    np.testing.assert_array_equal(realisations[1, common.TR_CCR], np.asarray(track.check_clearance_right))
+
+
+def test_numba_rhs_is_vehicle_dynamics_evaluate(coach, turnout, problem, realisations):
+    """(a) identical equations: dy/dt and margins at random states, times and a realisation."""
+    numba_rk4, _ = _numba()
+    track = railjax.IndependentNormalGauge().realisation(turnout, jax.random.key(KEY), REALISATIONS[1])
+    dynamics = railjax.VehicleDynamics.build(coach, track, SPEED)
+    rng = np.random.default_rng(0)
+    n = problem.n_dof
+    k = 12
+    ts = rng.uniform(0.0, problem.duration, k)
+    ts[:4] = (0.0, 1.1, 1.3, problem.duration)  # start, wheelsets in the check-rail zone (53-67 m), end
+    ys = np.concatenate([rng.normal(0.0, 3e-3, (k, n)), rng.normal(0.0, 3e-2, (k, n))], axis=1)
+    ys[:, :n] *= rng.uniform(0.1, 2.0, (k, 1))  # small and large displacements: flange contact too
+    dy_ref, contact = jax.jit(jax.vmap(dynamics.evaluate))(jnp.asarray(ts), jnp.asarray(ys))
+    dy_ref, margin_ref = np.asarray(dy_ref), np.asarray(contact.margin)
+    assert (margin_ref < 0).any() and (margin_ref > 0).any()  # both one- and two-point contact
+    for i in range(k):
+        dy, margin = numba_rk4.evaluate(problem, ts[i], ys[i], realisations[1])
+        for block in (slice(0, n), slice(n, 2 * n)):  # velocities, accelerations
+            scale = np.abs(dy_ref[i, block]).max()
+            np.testing.assert_allclose(dy[block], dy_ref[i, block], rtol=1e-9, atol=1e-12 * scale)
+        np.testing.assert_allclose(margin, margin_ref[i], rtol=1e-9, atol=1e-15)
+
+
+def test_numba_rk4_equals_scan_rk4(numba_min_margins, scan_min_margins):
+    """(b) same fixed step, same save grid, same arithmetic: agreement to rounding."""
+    np.testing.assert_allclose(numba_min_margins, scan_min_margins, rtol=0, atol=1e-9)
+
+
+def test_scan_peer_agrees_with_railjax(scan_min_margins, railjax_min_margins):
+    """(c) full crossing, realisations 0 and 1."""
+    np.testing.assert_allclose(scan_min_margins, railjax_min_margins, rtol=0, atol=PEER_TOLERANCE)
+
+
+def test_numba_peer_agrees_with_railjax(numba_min_margins, railjax_min_margins):
+    np.testing.assert_allclose(numba_min_margins, railjax_min_margins, rtol=0, atol=PEER_TOLERANCE)
+
+
+def test_solve_ivp_peer_agrees_with_railjax(problem, realisations, railjax_min_margins):
+    _, solve_ivp_loop = _numba()
+    m, _, ok, _ = solve_ivp_loop.run(problem, realisations[:1])  # one realisation: the loop is slow
+    assert ok.all()
+    np.testing.assert_allclose(m, railjax_min_margins[:1], rtol=0, atol=PEER_TOLERANCE)
