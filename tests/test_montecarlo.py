@@ -47,7 +47,9 @@ def test_fold_in_reproducibility(small_case):
     np.testing.assert_allclose(generator.realisation(track, key, 4).gauge, track.gauge + dev)
     single = railjax.simulate(vehicle, generator.realisation(track, key, 4), SPEED, n_save=201,
                               options=railjax.montecarlo.MC_SOLVER_OPTIONS)
-    assert float(single.flange_margin.min()) == pytest.approx(float(r.min_margin[0, 4]), abs=1e-9)
+    # the same realisation; vmapped and single runs compile differently, and the adaptive step
+    # control carries the roundoff on (measured 1e-9 m), far below the solver error (~1 um)
+    assert float(single.flange_margin.min()) == pytest.approx(float(r.min_margin[0, 4]), abs=1e-8)
 
 
 class _PoisonedGauge(AbstractGaugeGenerator):

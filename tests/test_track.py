@@ -10,6 +10,7 @@ from railjax.track import (
     RAIL_60E1_BENDING_STIFFNESS,
     Track,
     hermite_uniform,
+    hermite_uniform_c2,
     winkler_foundation_modulus,
     winkler_point_stiffness,
 )
@@ -27,11 +28,47 @@ def test_hermite_reproduces_quadratics_and_their_derivatives():
     np.testing.assert_allclose(d2, 0.6, atol=1e-9)
 
 
+def test_quintic_reproduces_quadratics_and_their_derivatives():
+    # centred differences give the exact slope and second derivative of a quadratic at the nodes
+    x_start, dx = -3.0, 0.5
+    xs = x_start + dx * np.arange(40)
+    f = lambda x: 0.3 * x**2 - 2.0 * x + 1.0  # noqa: E731
+    q = jnp.linspace(-2.0, 14.0, 301)
+    val, d1, d2 = hermite_uniform_c2(jnp.asarray(f(xs)), x_start, dx, q)
+    np.testing.assert_allclose(val, f(np.asarray(q)), atol=1e-12)
+    np.testing.assert_allclose(d1, 0.6 * np.asarray(q) - 2.0, atol=1e-10)
+    np.testing.assert_allclose(d2, 0.6, atol=1e-9)
+
+
+def test_quintic_is_c2_where_the_cubic_is_only_c1():
+    # random samples: left and right limits at interior nodes agree for f, f' (both) and f'' (quintic only)
+    vals = jnp.asarray(np.random.default_rng(0).normal(size=30))
+    nodes = jnp.arange(3.0, 26.0)
+    eps = 1e-7
+    for interp, c2 in ((hermite_uniform_c2, True), (hermite_uniform, False)):
+        left, right = interp(vals, 0.0, 1.0, nodes - eps), interp(vals, 0.0, 1.0, nodes + eps)
+        np.testing.assert_allclose(left[0], right[0], atol=1e-6)
+        np.testing.assert_allclose(left[1], right[1], atol=1e-5)
+        jump = float(jnp.max(jnp.abs(left[2] - right[2])))
+        assert (jump < 1e-4) if c2 else (jump > 0.1), (interp.__name__, jump)
+    # the returned derivatives are the derivatives of the returned values (central differences,
+    # away from the nodes where the third derivative jumps)
+    q = jnp.concatenate([jnp.arange(3.0, 25.0) + frac for frac in (0.13, 0.5, 0.87)])
+    h = 1e-5
+    f, d1, d2 = hermite_uniform_c2(vals, 0.0, 1.0, q)
+    fp, d1p, _ = hermite_uniform_c2(vals, 0.0, 1.0, q + h)
+    fm, d1m, _ = hermite_uniform_c2(vals, 0.0, 1.0, q - h)
+    np.testing.assert_allclose((fp - fm) / (2 * h), d1, atol=1e-6)
+    np.testing.assert_allclose((d1p - d1m) / (2 * h), d2, atol=1e-5)
+    np.testing.assert_allclose(hermite_uniform_c2(vals, 0.0, 1.0, jnp.arange(30.0))[0], vals, atol=1e-12)
+
+
 def test_hermite_holds_end_values_outside():
     vals = jnp.arange(5.0)
-    v, d, _ = hermite_uniform(vals, 0.0, 1.0, jnp.array([-3.0, 10.0]))
-    np.testing.assert_allclose(v, [0.0, 4.0])
-    np.testing.assert_allclose(d, [0.0, 0.0])
+    for interp in (hermite_uniform, hermite_uniform_c2):
+        v, d, _ = interp(vals, 0.0, 1.0, jnp.array([-3.0, 10.0]))
+        np.testing.assert_allclose(v, [0.0, 4.0])
+        np.testing.assert_allclose(d, [0.0, 0.0])
 
 
 def test_winkler_point_stiffness_matches_beam_deflection():

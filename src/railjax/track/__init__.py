@@ -1,6 +1,6 @@
 """Track and turnout data, track support, interpolation."""
 
-from ._interp import hermite_uniform as hermite_uniform
+from ._interp import hermite_uniform as hermite_uniform, hermite_uniform_c2 as hermite_uniform_c2
 from ._support import RAIL_60E1_BENDING_STIFFNESS as RAIL_60E1_BENDING_STIFFNESS
 from ._support import winkler_foundation_modulus as winkler_foundation_modulus
 from ._support import winkler_point_stiffness as winkler_point_stiffness

@@ -19,7 +19,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._errors import is_concrete
-from ._interp import hermite_uniform
+from ._interp import hermite_uniform, hermite_uniform_c2
 from ._support import RAIL_60E1_BENDING_STIFFNESS, winkler_point_stiffness
 
 NOMINAL_GAUGE = 1.435
@@ -141,13 +141,14 @@ class Track(eqx.Module):
         return self.x_start + self.dx * np.arange(self.n_samples)
 
     def at(self, x) -> TrackPoint:
-        """Every track quantity at positions x (m), by C1 cubic interpolation."""
+        """Every track quantity at positions x (m): C1 cubic interpolation, the alignment C2 quintic
+        (its curvature enters the yaw creepage; `railjax.track._interp`)."""
 
         def f(values):
             return hermite_uniform(values, self.x_start, self.dx, x)
 
         gauge, _, _ = f(self.gauge)
-        y, dy, d2y = f(self.alignment)
+        y, dy, d2y = hermite_uniform_c2(self.alignment, self.x_start, self.dx, x)  # its curvature enters the EOM
         zl, dzl, _ = f(self.vertical_left)
         zr, dzr, _ = f(self.vertical_right)
         kl, _, _ = f(self.stiffness_left)
