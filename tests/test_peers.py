@@ -37,8 +37,7 @@ PEER_TOLERANCE = 20e-6  # m, see the module docstring (c)
 
 
 def _numba():
-    pytest.importorskip("numba")
-    from benchmarks.peers import numba_rk4, solve_ivp_loop
+    from benchmarks.peers import numba_rk4, solve_ivp_loop  # numba is a dev dependency: no skip
 
     return numba_rk4, solve_ivp_loop
 

@@ -4,7 +4,8 @@
 (src/railjax/vehicle/_dynamics.py; the equations in docs/model.md sections 2-4), generic over
 the layout's element lists (wheelset, bogie and coach layouts):
 
-* C1 Catmull-Rom (cubic Hermite) interpolation of the track data (`railjax.track.hermite_uniform`);
+* C1 Catmull-Rom (cubic Hermite) interpolation of the track data (`railjax.track.hermite_uniform`),
+  the alignment by the C2 quintic Hermite (`railjax.track.hermite_uniform_c2`);
 * conical contact geometry with its rate (the JVP of `ConicalGeometry`), total wheelset roll and
   roll rate including the rails' cross-level;
 * every primary and secondary spring-damper between rotated attachment points, and the preload
@@ -149,6 +150,44 @@ def _hermite(v, s, i, t, dx, n):
     return f, df, d2f
 
 
+@numba.njit(inline="always", **_JIT)
+def _hermite_c2(v, s, i, t, dx, n):
+    """Value, first and second derivative of the C2 quintic Hermite through v at (s, i, t), with
+    centred-difference slopes and second differences at the nodes (railjax.track.hermite_uniform_c2)."""
+    p0 = v[i - 1] if i >= 1 else v[0]
+    p1 = v[i]
+    p2 = v[i + 1]
+    p3 = v[min(i + 2, n - 1)]
+    m1 = 0.5 * (p2 - p0)
+    m2 = 0.5 * (p3 - p1)
+    c1 = p2 - 2.0 * p1 + p0
+    c2 = p3 - 2.0 * p2 + p1
+    t2 = t * t
+    t3 = t2 * t
+    t4 = t3 * t
+    t5 = t4 * t
+    f = ((1 - 10 * t3 + 15 * t4 - 6 * t5) * p1 + (10 * t3 - 15 * t4 + 6 * t5) * p2
+         + (t - 6 * t3 + 8 * t4 - 3 * t5) * m1 + (-4 * t3 + 7 * t4 - 3 * t5) * m2
+         + (0.5 * t2 - 1.5 * t3 + 1.5 * t4 - 0.5 * t5) * c1 + (0.5 * t3 - t4 + 0.5 * t5) * c2)
+    df = ((-30 * t2 + 60 * t3 - 30 * t4) * (p1 - p2)
+          + (1 - 18 * t2 + 32 * t3 - 15 * t4) * m1 + (-12 * t2 + 28 * t3 - 15 * t4) * m2
+          + (t - 4.5 * t2 + 6 * t3 - 2.5 * t4) * c1 + (1.5 * t2 - 4 * t3 + 2.5 * t4) * c2)
+    d2f = ((-60 * t + 180 * t2 - 120 * t3) * (p1 - p2)
+           + (-36 * t + 96 * t2 - 60 * t3) * m1 + (-24 * t + 84 * t2 - 60 * t3) * m2
+           + (1 - 9 * t + 18 * t2 - 10 * t3) * c1 + (3 * t - 12 * t2 + 10 * t3) * c2)
+    if s < 0.0:
+        f = v[0]
+    elif s > n - 1:
+        f = v[n - 1]
+    if s >= 0.0 and s <= n - 1:
+        df = df / dx
+        d2f = d2f / dx**2
+    else:
+        df = 0.0
+        d2f = 0.0
+    return f, df, d2f
+
+
 # ----------------------------------------------------------------------------- right-hand side
 @numba.njit(**_JIT)
 def rhs(t, y, out, margin, P, I, E, Tc, Tr, S):
@@ -195,7 +234,7 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, S):
         x = pos + P[o_off + w]
         s, i, tt = _locate(x, x_start, dxg, ns)
         gauge = _hermite(Tr[TR_GAUGE], s, i, tt, dxg, ns)[0]
-        al, al_d, al_dd = _hermite(Tc[TC_ALIGN], s, i, tt, dxg, ns)
+        al, al_d, al_dd = _hermite_c2(Tc[TC_ALIGN], s, i, tt, dxg, ns)
         zl, dzl, _ = _hermite(Tc[TC_ZL], s, i, tt, dxg, ns)
         zr, dzr, _ = _hermite(Tc[TC_ZR], s, i, tt, dxg, ns)
         kl = _hermite(Tc[TC_KL], s, i, tt, dxg, ns)[0]
