@@ -7,7 +7,8 @@ Usage: python benchmarks/gradient.py [--quick] [--n 16] [--speed-kmh 300] [--rto
 all twelve suspension parameters (primary and secondary k_x..c_z), in three modes, each in a
 fresh subprocess (so its peak memory is its own):
   * forward: the surrogate alone (value);
-  * reverse: `jax.value_and_grad`, diffrax `RecursiveCheckpointAdjoint` (the default);
+  * reverse: `jax.value_and_grad`, diffrax `RecursiveCheckpointAdjoint(checkpoints=2048)` (the
+    surrogate's default, `railjax.stability._sts.SURROGATE_CHECKPOINTS`);
   * forward-mode: `jax.jacfwd` over the 12 parameters with diffrax `ForwardMode`.
 Reported: compile+first-run time, best run time of the compiled function, ratio to the forward
 run, and the child's peak resident memory (ru_maxrss, includes compilation). Also checks that

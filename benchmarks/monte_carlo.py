@@ -15,8 +15,11 @@ Methods (benchmarks/peers/, identical equations of motion and realisations):
 * numba: hand port of the right-hand side, fixed-step RK4, `prange` over realisations.
 * scan: railjax's `VehicleDynamics.evaluate` under a hand-written `lax.scan` RK4, vmapped,
   jitted, the same chunks as railjax.
-* solve_ivp: scipy RK45 at railjax's tolerances in a Python loop, numba right-hand side; slow,
-  so timed on a small subset and reported per crossing.
+* solve_ivp: scipy RK45 at railjax's tolerances in a Python loop, in two forms: with the
+  right-hand side as plain Python (the numba port's code run with NUMBA_DISABLE_JIT=1 in a child
+  process; what a user who writes the equations in Python first gets: `ratio_vs_solve_ivp`,
+  1 realisation), and with the numba-compiled right-hand side (the strong form:
+  `ratio_vs_solve_ivp_numba_rhs`, a small subset); reported per crossing.
 
 Equal accuracy: first, on 8 realisations (quick: 2), the largest error of each method's per-wheelset
 minimum margins against a tight reference (railjax's Monte Carlo at rtol 1e-9 / atol 1e-12) is
@@ -245,11 +248,18 @@ def main():
     print(f"  solve_ivp (Python loop, subset of {n_ivp} realisations): {ivp['per_s']:.2f}/s ({t_ivp:.1f} s, "
           f"{ivp_nfev2:.0f} RHS evaluations per crossing)  [per-crossing rate of a subset]")
 
+    # solve_ivp as most users write it first: the same right-hand side as plain Python (the numba
+    # port run with NUMBA_DISABLE_JIT=1, in a child process), on 1 realisation
+    py = _solve_ivp_plain_python(args.speed_kmh, args.seed)
+    print(f"  solve_ivp, plain-Python right-hand side (1 realisation): {1.0 / py['s']:.3f}/s ({py['s']:.1f} s, "
+          f"{py['nfev']:.0f} RHS evaluations, {1e6 * py['rhs_s']:.0f} us per evaluation)")
+
     last = table[-1]
     t_rj_per = last["railjax_s"] / last["n"]
     ratios = {"ratio_vs_numba": (last["numba_s"] / last["n"]) / t_rj_per,
               "ratio_vs_scan": (last["scan_s"] / last["n"]) / t_rj_per,
-              "ratio_vs_solve_ivp": (t_ivp / n_ivp) / t_rj_per}
+              "ratio_vs_solve_ivp": py["s"] / t_rj_per,
+              "ratio_vs_solve_ivp_numba_rhs": (t_ivp / n_ivp) / t_rj_per}
     compile_s["railjax_compile_s_estimate"] = first - batch * t_rj_per
     compile_s["scan_compile_s_estimate"] = compile_s["scan_first_call_s"] - batch * (last["scan_s"] / last["n"])
     print("\ncompile: railjax first call {:.1f} s (about {:.1f} s compile), scan first call {:.1f} s (about {:.1f} s "
@@ -258,7 +268,7 @@ def main():
               compile_s["scan_compile_s_estimate"], compile_s["numba_first_call_s"]))
     print(f"time per crossing relative to railjax at n = {last['n']} (> 1: railjax faster): "
           f"numba {ratios['ratio_vs_numba']:.3f}, scan {ratios['ratio_vs_scan']:.3f}, "
-          f"solve_ivp {ratios['ratio_vs_solve_ivp']:.2f}")
+          f"solve_ivp {ratios['ratio_vs_solve_ivp']:.0f} (plain-Python RHS) / {ratios['ratio_vs_solve_ivp_numba_rhs']:.2f} (numba RHS)")
 
     result = {
         "benchmark": "monte_carlo_throughput_vs_peers",
@@ -281,6 +291,7 @@ def main():
         "accuracy": rows,
         "throughput": table,
         "solve_ivp_subset": ivp,
+        "solve_ivp_plain_python": py,
         "compile": compile_s,
         "load_average_at_end": list(os.getloadavg()),
         **ratios,
@@ -289,6 +300,38 @@ def main():
         with open(args.json, "w") as fh:
             json.dump(result, fh, indent=2)
         print(f"wrote {args.json}")
+
+
+_PLAIN_PYTHON_CHILD = """
+import json, sys, time
+sys.path.insert(0, {root!r})
+import jax, numpy as np, railjax
+from benchmarks.peers import common, numba_rk4, solve_ivp_loop
+vehicle, turnout = railjax.Vehicle.default(), railjax.Turnout.default()
+problem = common.build_problem(vehicle, turnout, railjax.kmh_to_ms({speed_kmh}))
+Tr = common.realisation_arrays(turnout, jax.random.key({seed}), np.arange(1))
+y = problem.y0
+t0 = time.perf_counter()
+for _ in range(50):
+    numba_rk4.rhs_alloc(0.1, y, problem.P, problem.I, problem.E, problem.Tc, np.ascontiguousarray(Tr[0]))
+rhs_s = (time.perf_counter() - t0) / 50
+t0 = time.perf_counter()
+mins, _, ok, nfev = solve_ivp_loop.run(problem, Tr)
+print(json.dumps({{"s": time.perf_counter() - t0, "nfev": nfev, "ok": bool(ok.all()), "rhs_s": rhs_s,
+                  "min_margin_m": mins.tolist()}}))
+"""
+
+
+def _solve_ivp_plain_python(speed_kmh: float, seed: int) -> dict:
+    """solve_ivp with the port's right-hand side interpreted by Python (NUMBA_DISABLE_JIT=1):
+    the same code, the same equations, what a user gets who writes them in Python first."""
+    import subprocess
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    code = _PLAIN_PYTHON_CHILD.format(root=root, speed_kmh=speed_kmh, seed=seed)
+    out = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, NUMBA_DISABLE_JIT="1"),
+                         capture_output=True, text=True, check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
 
 
 if __name__ == "__main__":

@@ -1,9 +1,9 @@
 """solve_ivp peer: `scipy.integrate.solve_ivp` in a plain Python loop over realisations.
 
-What a user would write first, in its strong form: the right-hand side is the numba-compiled
-port (`numba_rk4.rhs_alloc`, identical equations to `railjax.VehicleDynamics.evaluate`), so
-the cost left is scipy's Python-level stepping; a pure-numpy right-hand side (dozens of small
-array operations per call) would be slower still. Solver: RK45 (Dormand-Prince 5(4), the same
+What a user would write first: the right-hand side is the port `numba_rk4.rhs_alloc`
+(identical equations to `railjax.VehicleDynamics.evaluate`), either numba-compiled (the strong
+form: the cost left is scipy's Python-level stepping) or, with NUMBA_DISABLE_JIT=1, the same code
+interpreted as plain Python (about 0.5 ms per evaluation; benchmarks/monte_carlo.py runs both). Solver: RK45 (Dormand-Prince 5(4), the same
 family as railjax's Tsit5) with railjax's Monte-Carlo tolerances (`MC_SOLVER_OPTIONS`: rtol
 1e-4, atol 1e-7), railjax's first step (1e-4 s) and largest step (dtmax 5 ms); states at the
 saved instants from solve_ivp's dense output (`t_eval`, like diffrax's SaveAt(ts)), margins from

@@ -32,10 +32,9 @@ FAILURE_POLICIES = ("unstable", "exclude")
 
 MC_SOLVER_OPTIONS = SolverOptions(rtol=1e-4, atol=1e-7)
 """Default integration settings of the Monte Carlo: Tsit5, PID control at rtol 1e-4,
-atol 1e-7. Measured on one realisation of the default turnout at 300 km/h
-(benchmarks/mc_accuracy.py): 4.6 um largest margin error against rtol 1e-9, in 1085 steps
-(3926 at the `simulate` default rtol 1e-6, error 0.05 um); fixed steps of 0.5 ms err by
-15 um at 3356 steps (the C1 track data limit the order of a fixed-step method)."""
+atol 1e-7. Measured over 16 realisations of the default turnout at 300 km/h against rtol 1e-8
+(docs/model.md section 7, benchmarks/work_precision.py): 1.4 um largest error of the minimum
+margin, 900 accepted steps per crossing; rtol 3e-4 / 1e-3 cost 0.65x / 0.5x for 7 / 13 um."""
 
 
 def _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_law, flange, adjoint=None):

@@ -85,6 +85,13 @@ def pointwise_estimate(margins, *, alpha: float = 0.05, max_test_points: int = 2
     )
 
 
+SURROGATE_CHECKPOINTS = 2048
+"""Checkpoints of the reverse-mode solves of the surrogate: more than the ~1200 attempted steps
+of a turnout crossing at 200-350 km/h (MC_SOLVER_OPTIONS), so the backward pass recomputes
+nothing; measured (benchmarks/gradient.py, n = 16, 300 km/h) gradient / forward cost 3.2x
+against 4.5x with diffrax's default (log-many checkpoints), at the same peak memory."""
+
+
 def softmin(values, temperature, axis=None):
     """-s log sum exp(-v / s): a smooth lower bound of min(v), within s log(count) of it."""
     return -temperature * jax.scipy.special.logsumexp(-jnp.asarray(values) / temperature, axis=axis)
@@ -125,8 +132,9 @@ def smooth_sts_probability(
 
     **Arguments:** as `monte_carlo` for one speed (m/s) and realisations 0..n-1 of `key`;
     temperature tau (m): width of the sigmoid; softmin_temperature s (m, default tau / 10);
-    adjoint: diffrax adjoint of the solves (default `diffrax.RecursiveCheckpointAdjoint()`,
-    reverse mode; `diffrax.ForwardMode()` for `jax.jvp` / `jax.jacfwd`).
+    adjoint: diffrax adjoint of the solves (default `diffrax.RecursiveCheckpointAdjoint(
+    checkpoints=SURROGATE_CHECKPOINTS)`, reverse mode; `diffrax.ForwardMode()` for `jax.jvp` /
+    `jax.jacfwd`).
     A failed realisation (status != 0) contributes 0 (it cannot certify one-point contact).
     Known limitation: a realisation whose state became non-finite makes the *gradient* NaN
     (the backward pass multiplies its masked zero cotangent by NaN); check `status` with
@@ -144,6 +152,10 @@ def smooth_sts_probability(
             raise ValueError(f"{name} = {value!r} m is not allowed; it must be > 0.")
     generator = IndependentNormalGauge() if generator is None else generator
     options = MC_SOLVER_OPTIONS if options is None else options
+    if adjoint is None:
+        import diffrax
+
+        adjoint = diffrax.RecursiveCheckpointAdjoint(checkpoints=SURROGATE_CHECKPOINTS)
     s = temperature / 10.0 if softmin_temperature is None else softmin_temperature
     if duration is None:
         duration = default_duration(vehicle, turnout, speed)
