@@ -55,6 +55,9 @@ def settings_hash(settings: dict) -> str:
 def _atomic_write(path: Path, write) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # as an ordinary file would be (mkstemp makes it private)
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)
