@@ -8,10 +8,10 @@ railjax computes, so that benchmarks/monte_carlo.py compares like with like.
 (b) numba RK4 and the lax.scan RK4 of railjax's own `evaluate` use the same fixed step, save
     grid and operation order: the minimum margins agree to 1e-9 m (rounding only).
 (c) Every peer agrees with `railjax.monte_carlo` (default path) on realisations 0 and 1 over
-    the full turnout crossing within the integrators' errors: railjax default's largest
-    min-margin error is 3-5 um against rtol 1e-9 (benchmarks/monte_carlo.py; docs/model.md
-    section 7: 4.6 um on the trace), the RK4 step is chosen so that its error is no larger, and
-    solve_ivp runs at railjax's tolerances (3.5 um measured): 20 um is twice their sum.
+    the full turnout crossing within the integrators' errors: against rtol 1e-9, railjax
+    default's largest min-margin error is 1.7 um, the RK4 steps' 0.4-0.6 um, solve_ivp's
+    1.3 um (benchmarks/README.md), and the largest railjax-peer difference over 4096
+    realisations is 6.3 um: 20 um leaves a factor 3.
 """
 
 import sys

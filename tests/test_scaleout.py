@@ -62,7 +62,7 @@ def test_two_local_devices_shard_the_chunks_and_agree_with_one(tmp_path, referen
     np.testing.assert_array_equal(r["p_stable"], reference.p_stable)
     # The sharded kernel is compiled differently, so roundoff differs in the last bits and the
     # adaptive step control carries it on (measured: 1e-8 m in the minima, 3e-7 m late in the
-    # traces): agreement to 1e-6 m, below the solver's own error (4.6 um, benchmarks/mc_accuracy.py).
+    # traces): agreement to 1e-6 m, below the solver's own error (0.9-1.7 um, benchmarks/README.md).
     np.testing.assert_allclose(r["min_margin"], reference.min_margin, rtol=0, atol=1e-6)
     np.testing.assert_allclose(r["margin_trace"], reference.margin_trace, rtol=0, atol=1e-6)
 
