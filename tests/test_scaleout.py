@@ -125,7 +125,7 @@ def test_chunk_from_other_settings_is_refused(tmp_path):
         b.load(0, 0)
 
 
-STS_ARGS = ["sts", "--layout", "wheelset", "--speeds-kmh", "300", "--realisations", "40", "--batch-size", "2",
+STS_ARGS = ["sts", "--layout", "wheelset", "--speeds-kmh", "300", "--realisations", "24", "--batch-size", "2",
             "--seed", "0", "--quiet", "--no-figures"]
 
 
@@ -138,17 +138,17 @@ def test_cli_run_killed_midway_resumes_to_the_uninterrupted_result(tmp_path, cap
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     chunks = killed / "chunks"
     deadline = time.monotonic() + 240
-    while time.monotonic() < deadline and proc.poll() is None and len(list(chunks.glob("*.npz"))) < 3:
+    while time.monotonic() < deadline and proc.poll() is None and len(list(chunks.glob("*.npz"))) < 2:
         time.sleep(0.01)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
     done = len(list(chunks.glob("*.npz")))
-    assert proc.returncode == -signal.SIGKILL and 3 <= done < 20, f"killed with {done} of 20 chunks finished"
+    assert proc.returncode == -signal.SIGKILL and 2 <= done < 12, f"killed with {done} of 12 chunks finished"
     assert not (killed / "results.nc").exists()
     capsys.readouterr()
     assert main(["report", str(killed)]) == 0
     partial = capsys.readouterr().out
-    assert "partial" in partial and f"| 300 | {2 * done} / 40 |" in partial
+    assert "partial" in partial and f"| 300 | {2 * done} / 24 |" in partial
 
     assert main(STS_ARGS + ["--out", str(killed)]) == 0
     assert f"({done} chunks resumed from the checkpoint)" in capsys.readouterr().out

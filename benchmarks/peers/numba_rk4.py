@@ -124,6 +124,18 @@ def _locate(x, x_start, dx, n):
 
 
 @numba.njit(inline="always", **_JIT)
+def _outside(v, s, dx, n, f, df, d2f):
+    """Grid-unit derivatives to x; outside the data the end value is held (zero derivatives)."""
+    if s < 0.0:
+        f = v[0]
+    elif s > n - 1:
+        f = v[n - 1]
+    if s >= 0.0 and s <= n - 1:
+        return f, df / dx, d2f / dx**2
+    return f, 0.0, 0.0
+
+
+@numba.njit(inline="always", **_JIT)
 def _hermite(v, s, i, t, dx, n):
     """Value, first and second derivative of the C1 Catmull-Rom cubic through v at (s, i, t)."""
     p0 = v[i - 1] if i >= 1 else v[0]
@@ -137,17 +149,7 @@ def _hermite(v, s, i, t, dx, n):
     f = (2 * t3 - 3 * t2 + 1) * p1 + (t3 - 2 * t2 + t) * m1 + (-2 * t3 + 3 * t2) * p2 + (t3 - t2) * m2
     df = (6 * t2 - 6 * t) * p1 + (3 * t2 - 4 * t + 1) * m1 + (-6 * t2 + 6 * t) * p2 + (3 * t2 - 2 * t) * m2
     d2f = (12 * t - 6) * p1 + (6 * t - 4) * m1 + (-12 * t + 6) * p2 + (6 * t - 2) * m2
-    if s < 0.0:
-        f = v[0]
-    elif s > n - 1:
-        f = v[n - 1]
-    if s >= 0.0 and s <= n - 1:
-        df = df / dx
-        d2f = d2f / dx**2
-    else:
-        df = 0.0
-        d2f = 0.0
-    return f, df, d2f
+    return _outside(v, s, dx, n, f, df, d2f)
 
 
 @numba.njit(inline="always", **_JIT)
@@ -175,17 +177,7 @@ def _hermite_c2(v, s, i, t, dx, n):
     d2f = ((-60 * t + 180 * t2 - 120 * t3) * (p1 - p2)
            + (-36 * t + 96 * t2 - 60 * t3) * m1 + (-24 * t + 84 * t2 - 60 * t3) * m2
            + (1 - 9 * t + 18 * t2 - 10 * t3) * c1 + (3 * t - 12 * t2 + 10 * t3) * c2)
-    if s < 0.0:
-        f = v[0]
-    elif s > n - 1:
-        f = v[n - 1]
-    if s >= 0.0 and s <= n - 1:
-        df = df / dx
-        d2f = d2f / dx**2
-    else:
-        df = 0.0
-        d2f = 0.0
-    return f, df, d2f
+    return _outside(v, s, dx, n, f, df, d2f)
 
 
 # ----------------------------------------------------------------------------- right-hand side
