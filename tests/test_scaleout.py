@@ -187,3 +187,16 @@ def test_importing_railjax_does_not_start_the_jax_backend():
     code = "import jax._src.xla_bridge as xb, railjax, railjax.cli, railjax.distributed; print(sorted(xb._backends))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=_env()).stdout
     assert out.strip() == "[]"
+
+
+def test_bad_distributed_input_is_named_before_anything_starts():
+    from railjax import distributed
+
+    with pytest.raises(ValueError, match="num_processes = 0 is not allowed"):
+        distributed.initialize("127.0.0.1:1", 0, 0)
+    with pytest.raises(ValueError, match=r"process_id = 2 is not allowed; it must be in 0 \.\. 1"):
+        distributed.initialize("127.0.0.1:1", 2, 2)
+    with pytest.raises(SystemExit, match="--coordinator, --num-processes and --process-id go together"):
+        main(["sts", "--realisations", "2", "--out", "unused", "--coordinator", "127.0.0.1:1"])
+    with pytest.raises(SystemExit, match="no run.json in it"):
+        main(["report", "/nonexistent/railjax-run"])
