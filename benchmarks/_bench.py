@@ -63,3 +63,17 @@ def print_table(rows: list[dict], columns: list[tuple[str, str, str]]) -> None:
             s = "-" if v is None else (format(v, f) if f else str(v))
             cells.append(s.ljust(28) if i == 0 else s.rjust(w))
         print("  ".join(cells), flush=True)
+
+
+def run_child(cmd: list[str], label: str) -> dict | None:
+    """Run a benchmark's child process (its own peak memory, its own JAX state) and return the
+    JSON it prints on a line starting with "RESULT ", or None (printing its stderr) on failure."""
+    import json
+    import subprocess
+
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    line = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
+    if proc.returncode != 0 or not line:
+        print(f"{label}: failed\n{proc.stderr[-3000:]}")
+        return None
+    return json.loads(line[0][len("RESULT "):])

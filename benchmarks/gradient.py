@@ -21,12 +21,11 @@ import argparse
 import json
 import os
 import resource
-import subprocess
 import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _bench import machine, print_table, write_json  # noqa: E402
+from _bench import machine, print_table, run_child, write_json  # noqa: E402
 
 SUSPENSION = [f"{level}_{kind}{axis}" for level in ("primary", "secondary") for kind in ("k", "c") for axis in "xyz"]
 MODES = ("forward", "reverse", "forward-mode")
@@ -95,12 +94,10 @@ def main():
     for mode in args.modes:
         cmd = [sys.executable, os.path.abspath(__file__), "--child", mode, "--n", str(n), "--speed-kmh", str(args.speed_kmh),
                "--rtol", str(args.rtol), "--repeats", str(repeats)]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        line = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
-        if proc.returncode != 0 or not line:
-            print(f"{mode}: failed\n{proc.stderr[-3000:]}")
+        res = run_child(cmd, mode)
+        if res is None:
             continue
-        rows.append(json.loads(line[0][7:]))
+        rows.append(res)
     fwd = next((r["run_s"] for r in rows if r["mode"] == "forward"), None)
     for r in rows:
         r["ratio_to_forward"] = r["run_s"] / fwd if fwd else None

@@ -16,12 +16,11 @@ import argparse
 import json
 import os
 import resource
-import subprocess
 import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _bench import machine, print_table, write_json  # noqa: E402
+from _bench import machine, print_table, run_child, write_json  # noqa: E402
 
 
 def child(n: int, batch: int, speed_kmh: float, rtol: float | None, keep_traces: bool) -> dict:
@@ -62,12 +61,10 @@ def main():
     for n in ns:
         cmd = [sys.executable, os.path.abspath(__file__), "--child", str(n), "--batch", str(batch), "--speed-kmh", str(args.speed_kmh)]
         cmd += (["--rtol", str(args.rtol)] if args.rtol else []) + (["--keep-traces"] if args.keep_traces else [])
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        line = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
-        if proc.returncode != 0 or not line:
-            print(f"n = {n}: failed\n{proc.stderr[-3000:]}")
+        res = run_child(cmd, f"n = {n}")
+        if res is None:
             continue
-        rows.append(json.loads(line[0][7:]))
+        rows.append(res)
         print_table(rows[-1:], [("n", "n", "d"), ("peak_rss_mb", "peak RSS MB", ".0f"), ("rss_before_mb", "RSS before MB", ".0f"),
                                 ("wall_s", "wall s", ".1f"), ("per_crossing_ms", "ms/crossing", ".1f")])
     if len(rows) >= 2:

@@ -157,3 +157,10 @@ def test_bad_layout():
 def test_bad_speed_is_rejected_before_tracing(coach, straight, speed):
     with pytest.raises(ValueError, match="speed = .* m/s is not allowed"):
         railjax.simulate(coach, straight, speed)
+
+
+def test_parameter_values_lists_every_parameter_as_a_float(coach):
+    values = coach.parameter_values()
+    assert tuple(values) == coach.parameter_names()
+    assert values["body_mass"] == 42400.0 and values["wheelset_mass"] == 1850.0  # K&KA 2021 Table 1
+    assert all(v is None or isinstance(v, float) for v in values.values())

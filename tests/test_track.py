@@ -16,25 +16,15 @@ from railjax.track import (
 )
 
 
-def test_hermite_reproduces_quadratics_and_their_derivatives():
-    # centred-difference slopes are exact for quadratics, so the C1 cubic reproduces them
+@pytest.mark.parametrize("interp", [hermite_uniform, hermite_uniform_c2], ids=["cubic C1", "quintic C2"])
+def test_hermite_reproduces_quadratics_and_their_derivatives(interp):
+    # centred differences give the exact slope and second derivative of a quadratic at the
+    # nodes, so both the C1 cubic and the C2 quintic reproduce it
     x_start, dx = -3.0, 0.5
     xs = x_start + dx * np.arange(40)
     f = lambda x: 0.3 * x**2 - 2.0 * x + 1.0  # noqa: E731
     q = jnp.linspace(-2.0, 14.0, 301)
-    val, d1, d2 = hermite_uniform(jnp.asarray(f(xs)), x_start, dx, q)
-    np.testing.assert_allclose(val, f(np.asarray(q)), atol=1e-12)
-    np.testing.assert_allclose(d1, 0.6 * np.asarray(q) - 2.0, atol=1e-10)
-    np.testing.assert_allclose(d2, 0.6, atol=1e-9)
-
-
-def test_quintic_reproduces_quadratics_and_their_derivatives():
-    # centred differences give the exact slope and second derivative of a quadratic at the nodes
-    x_start, dx = -3.0, 0.5
-    xs = x_start + dx * np.arange(40)
-    f = lambda x: 0.3 * x**2 - 2.0 * x + 1.0  # noqa: E731
-    q = jnp.linspace(-2.0, 14.0, 301)
-    val, d1, d2 = hermite_uniform_c2(jnp.asarray(f(xs)), x_start, dx, q)
+    val, d1, d2 = interp(jnp.asarray(f(xs)), x_start, dx, q)
     np.testing.assert_allclose(val, f(np.asarray(q)), atol=1e-12)
     np.testing.assert_allclose(d1, 0.6 * np.asarray(q) - 2.0, atol=1e-10)
     np.testing.assert_allclose(d2, 0.6, atol=1e-9)

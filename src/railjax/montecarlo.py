@@ -389,21 +389,13 @@ def run_provenance(vehicle, turnout, generator, key, settings) -> dict:
         "devices": [str(d) for d in jax.local_devices()],
         "process_count": jax.process_count(),
         "key_data": key_data,
-        "vehicle": {"layout": vehicle.layout, "parameters": _vehicle_parameters(vehicle)},
+        "vehicle": {"layout": vehicle.layout, "parameters": vehicle.parameter_values()},
         "turnout": {"name": turnout.name, "x_start_m": turnout.x_start, "dx_m": turnout.dx,
                     "x_end_m": float(turnout.x_end), "landmarks": [list(l) for l in turnout.landmarks]},
         "fingerprints": {"vehicle": fingerprint(vehicle), "turnout": fingerprint(turnout),
                          "generator": fingerprint(generator), "key": fingerprint(key)},
         "settings": dict(settings),
     }
-
-
-def _vehicle_parameters(vehicle) -> dict:
-    out = {}
-    for name in vehicle.parameter_names():
-        v = vehicle.get(name)
-        out[name] = None if v is None else float(np.asarray(v))
-    return out
 
 
 def _git_commit() -> str:

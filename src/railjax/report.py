@@ -93,10 +93,6 @@ def write_results_json(result, vehicle, turnout, out: Path, *, seed: int, extra:
     railjax version, every vehicle parameter and the run's provenance (`StsResult.provenance`)."""
     import railjax
 
-    params = {}
-    for name in vehicle.parameter_names():
-        v = vehicle.get(name)
-        params[name] = None if v is None else float(np.asarray(v))
     data = {
         "railjax_version": railjax.__version__,
         "jax_version": jax.__version__,
@@ -106,7 +102,7 @@ def write_results_json(result, vehicle, turnout, out: Path, *, seed: int, extra:
         ],
         "failure_policy": result.failure_policy,
         "settings": result.settings,
-        "vehicle": {"layout": vehicle.layout, "parameters": params},
+        "vehicle": {"layout": vehicle.layout, "parameters": vehicle.parameter_values()},
         "track": {"name": turnout.name, "x_start_m": turnout.x_start, "x_end_m": turnout.x_end, "dx_m": turnout.dx},
         "provenance": result.provenance,
     }

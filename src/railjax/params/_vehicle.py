@@ -202,6 +202,11 @@ class Vehicle(eqx.Module):
         """All parameter names, in catalogue order."""
         return tuple(PARAMETERS)
 
+    def parameter_values(self) -> dict[str, float | None]:
+        """Every parameter by name as a Python float (None: not set, e.g. f11 when computed
+        from Kalker's table), for JSON/NetCDF records. Needs concrete (untraced) values."""
+        return {name: None if (v := self.get(name)) is None else float(np.asarray(v)) for name in self.parameter_names()}
+
     def get(self, name: str):
         """The value of parameter `name` (also works on gradient PyTrees of a Vehicle)."""
         if name not in PARAMETERS:
