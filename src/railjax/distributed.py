@@ -67,7 +67,8 @@ def gather_items(items: list, computed: dict, template: dict) -> dict:
     """All-gather per-item arrays over processes: every process passes the dict {item: arrays}
     of the items it computed (`my_items(items)`) and gets the dict for all `items`.
 
-    template: {name: (shape, dtype)} of one item's arrays (the same on every process).
+    template: {name: (shape, dtype)} of one item's arrays, the same on every process; an item
+    with fewer rows (the last chunk) is padded with zeros to that shape.
     """
     count = jax.process_count()
     if count == 1:
@@ -80,7 +81,8 @@ def gather_items(items: list, computed: dict, template: dict) -> dict:
     for name, (shape, dtype) in template.items():
         buf = np.zeros((per, *shape), dtype=dtype)
         for j, item in enumerate(mine):
-            buf[j] = computed[item][name]
+            value = computed[item][name]
+            buf[j, : len(value)] = value
         stacked[name] = buf
     gathered = multihost_utils.process_allgather(stacked, tiled=False)  # {name: (P, per, ...)}
     out = {}

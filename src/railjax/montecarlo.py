@@ -306,21 +306,21 @@ def monte_carlo(
                     store.save(si, ci, out)
             else:
                 loaded += 1
-            computed[(si, ci)] = _pad_chunk(out, batch_size)
+            computed[(si, ci)] = out
             done += keep
             bar.update(done)
-    template = {k: (v.shape, v.dtype) for k, v in _pad_chunk(_empty_chunk(n_wheelsets, n_trace, keep_traces), batch_size).items()}
+    template = {k: ((batch_size, *v.shape[1:]), v.dtype) for k, v in _empty_chunk(n_wheelsets, n_trace, keep_traces).items()}
     everything = distributed.gather_items(items, computed, template)
     results = {k: [] for k in KERNEL_OUTPUTS}
     trace_x = []
     offsets = np.asarray(wheelset_x_offsets(vehicle))
+    x0 = turnout.x_start + float(rear_overhang(vehicle))  # as in VehicleDynamics.build
     for si, speed in enumerate(speeds_arr):
         chunks = [everything[(si, ci)] for ci in range(-(-n // batch_size))]
         for name in KERNEL_OUTPUTS:
             if name in chunks[0]:
-                results[name].append(np.concatenate([c[name] for c in chunks])[:n])
+                results[name].append(np.concatenate([c[name] for c in chunks])[:n])  # cut other processes' padding
         ts = np.linspace(0.0, durations[si], n_save)[::stride]
-        x0 = turnout.x_start + float(rear_overhang(vehicle))  # as in VehicleDynamics.build
         trace_x.append(x0 + float(speed) * ts[:, None] + offsets[None, :])
     stats = [sts_from_margins(m, s, failure_policy) for m, s in zip(results["min"], results["status"])]
     settings.update(
@@ -352,25 +352,13 @@ def monte_carlo(
 
 
 def _empty_chunk(n_wheelsets: int, n_trace: int, keep_traces: bool) -> dict[str, np.ndarray]:
+    """A chunk with no realisations: the names, trailing shapes and dtypes of a chunk's arrays."""
     out = {
         "min": np.zeros(0), "min_ws": np.zeros((0, n_wheelsets)), "status": np.zeros(0, np.int32),
         "steps": np.zeros(0, np.int32),
     }
     if keep_traces:
         out.update(margin=np.zeros((0, n_trace, n_wheelsets)), y=np.zeros((0, n_trace, n_wheelsets)))
-    return out
-
-
-def _pad_chunk(chunk: dict[str, np.ndarray], size: int) -> dict[str, np.ndarray]:
-    """The chunk's arrays padded with zeros to `size` realisations (the last chunk is shorter),
-    so every process all-gathers arrays of one shape; the padding is cut off afterwards."""
-    out = {}
-    for k, v in chunk.items():
-        v = np.asarray(v)
-        if k in ("status", "steps"):
-            v = v.astype(np.int32)
-        pad = np.zeros((size - v.shape[0], *v.shape[1:]), dtype=v.dtype)
-        out[k] = np.concatenate([v, pad])
     return out
 
 
