@@ -180,6 +180,13 @@ def _hermite_c2(v, s, i, t, dx, n):
     return _outside(v, s, dx, n, f, df, d2f)
 
 
+@numba.njit(inline="always", **_JIT)
+def _point_motion(S, row, r0, r1, r2):
+    """u + theta x r of the point r of the body whose pose (or rate) is S[row]."""
+    a0, a1, a2 = S[row, 3], S[row, 4], S[row, 5]
+    return S[row, 0] + (a1 * r2 - a2 * r1), S[row, 1] + (a2 * r0 - a0 * r2), S[row, 2] + (a0 * r1 - a1 * r0)
+
+
 # ----------------------------------------------------------------------------- right-hand side
 @numba.njit(**_JIT)
 def rhs(t, y, out, margin, P, I, E, Tc, Tr, S):
@@ -276,22 +283,10 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, S):
             rl0, rl1, rl2 = E[e, E_RLO], E[e, E_RLO + 1], E[e, E_RLO + 2]
             ru0, ru1, ru2 = E[e, E_RUP], E[e, E_RUP + 1], E[e, E_RUP + 2]
             if pass_ < 2:
-                a0, a1, a2 = S[R_POSE + lo, 3], S[R_POSE + lo, 4], S[R_POSE + lo, 5]
-                d_lo0 = S[R_POSE + lo, 0] + (a1 * rl2 - a2 * rl1)
-                d_lo1 = S[R_POSE + lo, 1] + (a2 * rl0 - a0 * rl2)
-                d_lo2 = S[R_POSE + lo, 2] + (a0 * rl1 - a1 * rl0)
-                a0, a1, a2 = S[R_POSE + up, 3], S[R_POSE + up, 4], S[R_POSE + up, 5]
-                d_up0 = S[R_POSE + up, 0] + (a1 * ru2 - a2 * ru1)
-                d_up1 = S[R_POSE + up, 1] + (a2 * ru0 - a0 * ru2)
-                d_up2 = S[R_POSE + up, 2] + (a0 * ru1 - a1 * ru0)
-                a0, a1, a2 = S[R_RATE + lo, 3], S[R_RATE + lo, 4], S[R_RATE + lo, 5]
-                v_lo0 = S[R_RATE + lo, 0] + (a1 * rl2 - a2 * rl1)
-                v_lo1 = S[R_RATE + lo, 1] + (a2 * rl0 - a0 * rl2)
-                v_lo2 = S[R_RATE + lo, 2] + (a0 * rl1 - a1 * rl0)
-                a0, a1, a2 = S[R_RATE + up, 3], S[R_RATE + up, 4], S[R_RATE + up, 5]
-                v_up0 = S[R_RATE + up, 0] + (a1 * ru2 - a2 * ru1)
-                v_up1 = S[R_RATE + up, 1] + (a2 * ru0 - a0 * ru2)
-                v_up2 = S[R_RATE + up, 2] + (a0 * ru1 - a1 * ru0)
+                d_lo0, d_lo1, d_lo2 = _point_motion(S, R_POSE + lo, rl0, rl1, rl2)
+                d_up0, d_up1, d_up2 = _point_motion(S, R_POSE + up, ru0, ru1, ru2)
+                v_lo0, v_lo1, v_lo2 = _point_motion(S, R_RATE + lo, rl0, rl1, rl2)
+                v_up0, v_up1, v_up2 = _point_motion(S, R_RATE + up, ru0, ru1, ru2)
                 f0 = E[e, E_K] * (d_up0 - d_lo0) + E[e, E_C] * (v_up0 - v_lo0)
                 f1 = E[e, E_K + 1] * (d_up1 - d_lo1) + E[e, E_C + 1] * (v_up1 - v_lo1)
                 f2 = E[e, E_K + 2] * (d_up2 - d_lo2) + E[e, E_C + 2] * (v_up2 - v_lo2)
