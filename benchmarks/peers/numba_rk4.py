@@ -136,14 +136,20 @@ def _outside(v, s, dx, n, f, df, d2f):
 
 
 @numba.njit(inline="always", **_JIT)
-def _hermite(v, s, i, t, dx, n):
-    """Value, first and second derivative of the C1 Catmull-Rom cubic through v at (s, i, t)."""
+def _stencil(v, i, n):
+    """Samples p0..p3 around the interval [p1, p2] (end samples repeated) and the centred slopes
+    m1, m2 at its nodes, in grid units (railjax.track._interp._stencil)."""
     p0 = v[i - 1] if i >= 1 else v[0]
     p1 = v[i]
     p2 = v[i + 1]
     p3 = v[min(i + 2, n - 1)]
-    m1 = 0.5 * (p2 - p0)
-    m2 = 0.5 * (p3 - p1)
+    return p0, p1, p2, p3, 0.5 * (p2 - p0), 0.5 * (p3 - p1)
+
+
+@numba.njit(inline="always", **_JIT)
+def _hermite(v, s, i, t, dx, n):
+    """Value, first and second derivative of the C1 Catmull-Rom cubic through v at (s, i, t)."""
+    p0, p1, p2, p3, m1, m2 = _stencil(v, i, n)
     t2 = t * t
     t3 = t * t * t
     f = (2 * t3 - 3 * t2 + 1) * p1 + (t3 - 2 * t2 + t) * m1 + (-2 * t3 + 3 * t2) * p2 + (t3 - t2) * m2
@@ -156,12 +162,7 @@ def _hermite(v, s, i, t, dx, n):
 def _hermite_c2(v, s, i, t, dx, n):
     """Value, first and second derivative of the C2 quintic Hermite through v at (s, i, t), with
     centred-difference slopes and second differences at the nodes (railjax.track.hermite_uniform_c2)."""
-    p0 = v[i - 1] if i >= 1 else v[0]
-    p1 = v[i]
-    p2 = v[i + 1]
-    p3 = v[min(i + 2, n - 1)]
-    m1 = 0.5 * (p2 - p0)
-    m2 = 0.5 * (p3 - p1)
+    p0, p1, p2, p3, m1, m2 = _stencil(v, i, n)
     c1 = p2 - 2.0 * p1 + p0
     c2 = p3 - 2.0 * p2 + p1
     t2 = t * t
