@@ -5,8 +5,9 @@ Usage: python benchmarks/monte_carlo.py [--quick] [--sizes 256 1024 4096] [--spe
 (about 12 min on 2 cores; --quick: n = 64, 128, under 2 min)
 
 The quantity: per gauge realisation of the default turnout (`IndependentNormalGauge`, the
-realisation k of fold_in(key, k)), one crossing of the default coach at constant speed and the
-minimum flange margin per wheelset over the 1001 saved instants of `railjax.monte_carlo`.
+realisation k of fold_in(key, k)), one crossing of the default coach at constant speed and its
+minimum flange margin per wheelset: railjax refines it along its steps (`railjax.monte_carlo`),
+the peers take the smallest of 1001 saved instants (railjax does more work per crossing).
 Methods (benchmarks/peers/, identical equations of motion and realisations):
 
 * railjax: `railjax.monte_carlo(..., progress=False, keep_traces=False)`, the default path
@@ -22,9 +23,10 @@ Methods (benchmarks/peers/, identical equations of motion and realisations):
   `ratio_vs_solve_ivp_numba_rhs`, a small subset); reported per crossing.
 
 Equal accuracy: first, on 8 realisations (quick: 2), the largest error of each method's per-wheelset
-minimum margins against a tight reference (railjax's Monte Carlo at rtol 1e-9 / atol 1e-12) is
-measured; the RK4 step of numba and scan is the largest one tried whose error is at most
-railjax default's (and every smaller step's error too). Then throughput, crossings per second
+minimum over the 1001 saved instants against a tight reference (railjax's Monte Carlo at rtol
+1e-9 / atol 1e-12, the same instants) is measured; the RK4 step of numba and scan is the largest
+one tried whose error is at most railjax default's (the stricter rule of earlier runs, every
+smaller step too, is reported beside it). Then throughput, crossings per second
 (wall time, 2 cores here; with --repeats R, the best of R rounds over the methods). Ratios in the JSON: peer time per crossing / railjax time per
 crossing at the largest size measured (> 1: railjax is faster).
 """
@@ -136,24 +138,21 @@ def main():
     # ------------------------------------------------------------------ accuracy on n_acc realisations
     print(f"\naccuracy on realisations 0..{n_acc - 1} (largest |error| of the per-wheelset minimum margins, "
           f"and of the margins at all {n_save} instants, against railjax rtol 1e-9 / atol 1e-12):")
-    ref = railjax.monte_carlo(vehicle, turnout, [speed], n_acc, key, progress=False, options=REFERENCE_OPTIONS,
-                              keep_traces=True, trace_points=n_save)
-    ref_min, ref_trace = ref.min_margin_per_wheelset[0], ref.margin_trace[0]
+    # like with like: every method's minimum over the same n_save saved instants (the peers sample;
+    # railjax's Monte Carlo refines its minimum between them, a further correction of up to
+    # 0.16 mm that the peers do not make: its throughput below includes that work)
+    acc = dict(progress=False, keep_traces=True, n_save=n_save, trace_points=n_save)
+    ref = railjax.monte_carlo(vehicle, turnout, [speed], n_acc, key, options=REFERENCE_OPTIONS, **acc)
+    ref_trace = ref.margin_trace[0]
+    ref_min = ref_trace.min(axis=1)
     assert ref.margin_trace.shape[2] == n_save
     rows = []
-    # railjax default: the first n_acc realisations of the warm-up call (realisation k is fold_in(key, k)
-    # whatever the batch); the trace error needs the margins at every saved instant, one more compile
-    # (skipped with --quick)
-    assert n_acc <= batch
-    trace_err = None
-    if not q:
-        rj = railjax.monte_carlo(vehicle, turnout, [speed], n_acc, key, progress=False, keep_traces=True,
-                                 trace_points=n_save)
-        np.testing.assert_array_equal(rj.min_margin_per_wheelset[0], warm_min[:n_acc])
-        trace_err = _um(np.abs(rj.margin_trace[0] - ref_trace).max())
+    rj = railjax.monte_carlo(vehicle, turnout, [speed], n_acc, key, **acc)
     rows.append({"method": "railjax default (Tsit5, rtol 1e-4, atol 1e-7)", "key": "railjax",
                  "rhs_per_crossing": None, "steps_per_crossing": warm_steps,
-                 "min_margin_error_um": _um(np.abs(warm_min[:n_acc] - ref_min).max()), "trace_error_um": trace_err})
+                 "min_margin_error_um": _um(np.abs(rj.margin_trace[0].min(axis=1) - ref_min).max()),
+                 "trace_error_um": _um(np.abs(rj.margin_trace[0] - ref_trace).max()),
+                 "refined_min_error_um": _um(np.abs(rj.min_margin_per_wheelset[0] - ref.min_margin_per_wheelset[0]).max())})
     Tr_acc = common.realisation_arrays(turnout, key, np.arange(n_acc))
     (_, _, _), compile_s["numba_first_call_s"] = _timed(  # compile, or load numba's cache
         lambda: numba_rk4.run(problem, Tr_acc[:1], substeps_list[0]))
@@ -177,13 +176,24 @@ def main():
         print(f"  {r['method']:52s} {steps:>7s} {rhs:>9s} {r['min_margin_error_um']:18.3f} {trace:>13s}")
     target = rows[0]["min_margin_error_um"]
     rk4_rows = [r for r in rows if r["key"].startswith("rk4_")]
-    # the largest step whose error, and that of every smaller step tried, is <= railjax default's
-    chosen = None
-    for r in sorted(rk4_rows, key=lambda r: -r["substeps"]):
-        if r["min_margin_error_um"] <= target:
-            chosen = r
-        else:
-            break
+    # equal accuracy (issue 14): the largest step whose error is at most railjax default's; for
+    # comparison the stricter rule of earlier runs, the largest step such that every smaller step
+    # tried is at most railjax's too (errors are not monotone in the step: phase errors cancel)
+    def _pick(strict):
+        if not strict:  # the largest step (fewest substeps) within railjax's error
+            return next((r for r in sorted(rk4_rows, key=lambda r: r["substeps"]) if r["min_margin_error_um"] <= target), None)
+        pick = None
+        for r in sorted(rk4_rows, key=lambda r: -r["substeps"]):  # from the smallest step up, while accurate
+            if r["min_margin_error_um"] > target:
+                break
+            pick = r
+        return pick
+
+    chosen, strict_choice = _pick(strict=False), _pick(strict=True)
+    step_rules = {"largest_accurate_step_s": None if chosen is None else chosen["step_s"],
+                  "largest_step_all_smaller_accurate_s": None if strict_choice is None else strict_choice["step_s"]}
+    if strict_choice is not None:
+        print(f"  (stricter rule, every smaller step accurate too: {strict_choice['step_s'] * 1e3:.4f} ms)")
     if chosen is None:
         chosen = max(rk4_rows, key=lambda r: r["substeps"])
         print(f"  no RK4 step tried reaches railjax default's {target:.3f} um; using the smallest, "
@@ -281,7 +291,7 @@ def main():
                                          "dtmax": MC_SOLVER_OPTIONS.dtmax},
                      "reference_options": {"rtol": REFERENCE_OPTIONS.rtol, "atol": REFERENCE_OPTIONS.atol},
                      "rk4_substeps": substeps, "rk4_step_s": numba_rk4.step_size(problem, substeps),
-                     "rk4_substeps_tried": substeps_list, "accuracy_realisations": n_acc,
+                     "rk4_substeps_tried": substeps_list, "rk4_step_rules": step_rules, "accuracy_realisations": n_acc,
                      "solve_ivp_realisations": n_ivp,
                      "repeats": repeats,
                      "timing": "wall time of one call per size (best of `repeats` rounds over the methods), after a "

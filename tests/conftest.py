@@ -1,5 +1,10 @@
 """Shared test setup: float64 (railjax enables it on import), JAX's persistent compilation
-cache, and session-wide vehicles and tracks so compiled functions are reused across tests."""
+cache, and session-wide vehicles and tracks so compiled functions are reused across tests.
+
+The cache lives in the user's cache directory (~/.cache/railjax/jax-tests, or
+$RAILJAX_TEST_CACHE), not in the clone, so that a fresh clone on the same machine (CI) reuses
+what an earlier run compiled: entries are keyed by the compiled program and the JAX version,
+so a changed model compiles anew. The cold and warm timings of the suite are in the README."""
 
 import os
 from pathlib import Path
@@ -9,7 +14,8 @@ import pytest
 
 import railjax
 
-_CACHE = Path(os.environ.get("RAILJAX_TEST_CACHE", Path(__file__).resolve().parent.parent / ".jax_cache"))
+_USER_CACHE = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "railjax" / "jax-tests"
+_CACHE = Path(os.environ.get("RAILJAX_TEST_CACHE") or _USER_CACHE)
 jax.config.update("jax_compilation_cache_dir", str(_CACHE))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)

@@ -40,23 +40,56 @@ def test_hermite_minimum_keeps_the_samples_and_broadcasts():
     np.testing.assert_allclose(hermite_minimum(ts, values, rates), [0.0, 0.0], atol=1e-15)
 
 
-def test_crossing_minimum_margin_converges_under_grid_refinement(turnout):
-    # one wheelset over the default turnout at 300 km/h, 4 gauge realisations: the refined
-    # minimum on the Monte Carlo's 4001 saved instants equals the minimum on a 4x finer grid to
-    # well below the Monte Carlo solver error (1-2 um), while the smallest sample is biased upwards
+def test_refined_minimum_along_a_solve_of_an_oscillator():
+    # y'' = -w^2 y, y(0) = 1: the minimum of y over [0, 1.3 T] is -1 exactly (at t = T/2).
+    # Carried along a coarse adaptive solve it is found to the solver's own accuracy, while the
+    # smallest value at the accepted steps' ends misses the trough by O(h^2).
+    import diffrax
+    from railjax._extremum import RefinedMinimum
+
+    w = 2 * jnp.pi
+    term = diffrax.ODETerm(lambda t, y, args: jnp.stack([y[1], -w**2 * y[0]]))
+    signal = lambda t, y: (y[:1], y[1:])  # noqa: E731  (value y, rate y')
+    for substeps in (1, 4):
+        solver = RefinedMinimum(diffrax.Tsit5(), signal, substeps)
+        sol = diffrax.diffeqsolve(term, solver, 0.0, 1.3, 0.05, jnp.array([1.0, 0.0]),
+                                  stepsize_controller=diffrax.PIDController(rtol=1e-5, atol=1e-8),
+                                  saveat=diffrax.SaveAt(steps=True, solver_state=True))
+        refined = float(RefinedMinimum.minimum(sol.solver_state)[0])
+        ends = np.asarray(sol.ys[:, 0])[np.isfinite(np.asarray(sol.ts))]
+        assert abs(refined + 1.0) < 2e-5, substeps  # the solve's own error, rtol 1e-5
+        assert ends.min() + 1.0 > 50 * abs(refined + 1.0)  # the step ends alone are far off
+
+
+@pytest.mark.slow
+def test_crossing_minimum_margin_equals_a_fine_grid_refinement(turnout):
+    # one wheelset over the default turnout at 300 km/h, 4 gauge realisations: the minimum the
+    # Monte Carlo refines along its steps equals the Hermite minimum on 16001 saved instants of
+    # a separate solve with the same settings to well below the solver error (1-2 um; the two
+    # compiled programs differ in roundoff, which the step control carries on), while the
+    # smallest margin on the trace grid is biased upwards
+    import diffrax
+    from railjax.montecarlo import MC_SOLVER_OPTIONS
+    from railjax.simulate import default_duration, initial_state, solve
+    from railjax.track import IndependentNormalGauge
+    from railjax.vehicle import VehicleDynamics
+
     v = railjax.Vehicle.default("wheelset")
-    key = jax.random.key(3)
-    runs = {}
-    for n_save in (railjax.montecarlo.MC_SAVED_INSTANTS, 16001):
-        r = railjax.monte_carlo(v, turnout, [railjax.kmh_to_ms(300.0)], 4, key, n_save=n_save, progress=False,
-                                keep_traces=True, trace_points=n_save)
-        assert np.all(r.status == 0)
-        runs[n_save] = (r.margin_trace[0].min(axis=1)[:, 0], r.min_margin[0])
-    sampled_coarse, refined_coarse = runs[railjax.montecarlo.MC_SAVED_INSTANTS]
-    sampled_fine, refined_fine = runs[16001]
-    np.testing.assert_allclose(refined_coarse, refined_fine, rtol=0, atol=0.2e-6)
-    # the smallest sample converges to it from above, slowly (h^2) where a check-rail contact
-    # makes a sharp dip (13 um off on 16001 instants for realisation 1, in contact)
-    assert np.all(refined_fine <= sampled_fine + 1e-9) and np.all(refined_coarse <= sampled_coarse)
-    assert np.all(sampled_fine - refined_fine <= sampled_coarse - refined_fine + 1e-9)
-    assert np.max(sampled_coarse - refined_fine) > 5 * np.max(np.abs(refined_coarse - refined_fine))
+    key, speed = jax.random.key(3), railjax.kmh_to_ms(300.0)
+    generator = IndependentNormalGauge()
+    r = railjax.monte_carlo(v, turnout, [speed], 4, key, progress=False, generator=generator)
+    assert np.all(r.status == 0)
+    duration = default_duration(v, turnout, speed)
+
+    @jax.jit
+    def fine(k):
+        d = VehicleDynamics.build(v, generator.realisation(turnout, key, k), speed)
+        sides = lambda t, y, args: jax.jvp(d.side_margins, (t, y[:d.n_dof]), (jnp.ones_like(t), y[d.n_dof:]))  # noqa: E731
+        sol = solve(d, initial_state(d), duration, 16001, MC_SOLVER_OPTIONS, diffrax.RecursiveCheckpointAdjoint(), save_fn=sides)
+        return hermite_minimum(sol.ts, *sol.ys).min()
+
+    reference = np.array([float(fine(k)) for k in range(4)])
+    np.testing.assert_allclose(r.min_margin[0], reference, rtol=0, atol=1e-6)
+    sampled = r.margin_trace[0].min(axis=(1, 2))
+    assert np.all(r.min_margin[0] <= sampled + 1e-9)
+    assert np.max(sampled - reference) > 5 * np.max(np.abs(r.min_margin[0] - reference))

@@ -121,6 +121,7 @@ def test_lilliefors_rejects_non_normal_margins():
     assert est.normal_rejected and est.lilliefors_pvalue < 0.01
 
 
+@pytest.mark.slow
 def test_smooth_surrogate_converges_to_the_hard_estimate(small_case):
     vehicle, track, generator = small_case
     key = jax.random.key(0)

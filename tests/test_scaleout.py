@@ -1,7 +1,7 @@
 """Scale-out and long runs: several devices (shard_map), several processes (jax.distributed on
 loopback, gloo), checkpoint / kill / resume, provenance of the results, `railjax report`.
 
-The reference of every check is the single-process, single-device, uninterrupted run with the
+The reference of every check is the single-process, uninterrupted run with the
 same key: splitting the work over devices, processes or restarts must not change the result.
 """
 
@@ -39,9 +39,9 @@ def _env(**extra):
 
 @pytest.fixture(scope="module")
 def reference():
-    """The single-process, single-device run of tests/_mc_worker.py's case (n = 6, batch 3)."""
+    """The in-process run of tests/_mc_worker.py's case (n = 6, batch 3), on this process's
+    devices (one per core)."""
     vehicle, track, generator = small_case()
-    assert jax.local_device_count() == 1
     return railjax.monte_carlo(vehicle, track, [SPEED, 1.2 * SPEED], 6, jax.random.key(0), batch_size=3,
                                generator=generator, progress=False, n_save=201)
 
@@ -52,21 +52,48 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_two_local_devices_shard_the_chunks_and_agree_with_one(tmp_path, reference):
-    out = tmp_path / "devices.npz"
-    subprocess.run([sys.executable, str(WORKER), str(out), "6", "3"], env=_env(JAX_NUM_CPU_DEVICES="2"),
-                   check=True, timeout=300)
-    r = np.load(out)
-    assert int(r["local_devices"]) == 2 and int(r["devices"]) == 2  # the kernel ran under shard_map on 2 devices
-    np.testing.assert_array_equal(r["status"], reference.status)
-    np.testing.assert_array_equal(r["p_stable"], reference.p_stable)
-    # The sharded kernel is compiled differently, so roundoff differs in the last bits and the
-    # adaptive step control carries it on (measured: 1e-8 m in the minima, 3e-7 m late in the
-    # traces): agreement to 1e-6 m, below the solver's own error (0.9-1.7 um, benchmarks/README.md).
-    np.testing.assert_allclose(r["min_margin"], reference.min_margin, rtol=0, atol=1e-6)
-    np.testing.assert_allclose(r["margin_trace"], reference.margin_trace, rtol=0, atol=1e-6)
+def test_results_agree_to_roundoff_on_one_two_three_devices_and_any_batch(tmp_path, reference):
+    # issue 14: a study moved from a laptop to a server must give the same numbers. 64
+    # realisations at two speeds, on 1, 2 and 3 CPU devices (subprocesses) and with another
+    # chunk size. Status and P_STS are identical; the per-realisation minima are not yet bit for
+    # bit: measured, 2 of 128 minima differ by 1 ulp (4e-17 m) between 1 and 2 devices, whatever
+    # the lanes per device (the cause inside XLA's partitioned program is not isolated), so they
+    # are held to 1e-15 m and the traces to 1e-12 m (before this release: 5.7 um, and 1 of 512
+    # realisations changed sides).
+    runs = {(1, 16): None, (2, 16): None, (3, 16): None, (3, 7): None}
+    procs = {}
+    for devices, batch in runs:
+        out = tmp_path / f"d{devices}_b{batch}.npz"
+        procs[(devices, batch)] = (out, subprocess.Popen([sys.executable, str(WORKER), str(out), "64", str(batch)],
+                                                         env=_env(JAX_NUM_CPU_DEVICES=str(devices)),
+                                                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
+    for (devices, batch), (out, p) in procs.items():
+        log = p.communicate(timeout=600)[0]
+        assert p.returncode == 0, log
+        runs[(devices, batch)] = np.load(out)
+    base = runs[(1, 16)]
+    assert int(base["devices"]) == 1
+    for (devices, batch), r in runs.items():
+        where = f"on {devices} devices, batch {batch}"
+        assert int(r["local_devices"]) == devices and int(r["devices"]) == devices
+        np.testing.assert_array_equal(r["status"], base["status"], err_msg=where)
+        np.testing.assert_array_equal(r["p_stable"], base["p_stable"], err_msg=where)
+        np.testing.assert_allclose(r["min_margin"], base["min_margin"], rtol=0, atol=1e-15, err_msg=where)
+        np.testing.assert_allclose(r["margin_trace"], base["margin_trace"], rtol=0, atol=1e-12, err_msg=where)
+        assert np.mean(r["min_margin"] == base["min_margin"]) >= 0.95, where
+    np.testing.assert_allclose(base["min_margin"][:, :6], reference.min_margin, rtol=0, atol=1e-15)
 
 
+def test_importing_railjax_uses_every_core_unless_told(tmp_path):
+    code = "import railjax, jax; print(jax.local_device_count())"
+    run = lambda **e: subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,  # noqa: E731
+                                     env=_env(**e)).stdout.strip()
+    assert run() == str(railjax.distributed.available_cores())
+    assert run(JAX_NUM_CPU_DEVICES="1") == "1"
+    assert run(XLA_FLAGS="--xla_force_host_platform_device_count=3") == "3"
+
+
+@pytest.mark.slow
 def test_two_processes_on_loopback_merge_to_the_single_process_result(tmp_path, reference):
     address = f"127.0.0.1:{_free_port()}"
     outs = [tmp_path / f"p{i}.npz" for i in range(2)]
@@ -129,6 +156,7 @@ STS_ARGS = ["sts", "--layout", "wheelset", "--speeds-kmh", "300", "--realisation
             "--seed", "0", "--quiet", "--no-figures"]
 
 
+@pytest.mark.slow
 def test_cli_run_killed_midway_resumes_to_the_uninterrupted_result(tmp_path, capsys):
     import xarray as xr
 

@@ -71,6 +71,7 @@ def test_stable_vehicle_says_so():
     assert "stable over the whole range" in res.message
 
 
+@pytest.mark.slow
 def test_ramp_and_bisection_agree():
     v = railjax.Vehicle.default("bogie")
     ramp = nonlinear_critical_speed(v, method="ramp", ramp_rate=2.0, speed_range=(60.0, 140.0))

@@ -3,11 +3,18 @@
 Importing railjax enables JAX's float64 mode (`jax_enable_x64`): the model mixes positions of
 100 m with displacements of micrometres and stiffnesses of 1e8 N/m. Pass float32 arrays
 explicitly to run in single precision.
+
+It also makes one XLA CPU device of every core the process may run on, so that the Monte Carlo
+uses them all (`railjax.distributed.use_all_cores`); set JAX_NUM_CPU_DEVICES to choose.
 """
 
 import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
+
+from .distributed import use_all_cores as _use_all_cores  # noqa: E402
+
+_use_all_cores()  # one CPU device per core unless the user chose (JAX_NUM_CPU_DEVICES, XLA_FLAGS)
 
 from . import contact as contact, params as params, track as track, vehicle as vehicle  # noqa: E402
 from ._units import kmh_to_ms as kmh_to_ms, ms_to_kmh as ms_to_kmh  # noqa: E402

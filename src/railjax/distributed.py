@@ -3,8 +3,11 @@
 * Devices: `monte_carlo` splits every chunk of realisations over the local devices with
   `jax.shard_map` on a 1-D mesh (axis "realisation"), so each device runs its own solver
   loop (an auto-sharded while loop would synchronise the devices at every step; diffrax
-  issue 407). On CPU, `JAX_NUM_CPU_DEVICES=k` (or XLA_FLAGS=--xla_force_host_platform_device_count=k)
-  makes k devices of the host's cores.
+  issue 407). On CPU, importing railjax makes one XLA device of every core the process may
+  run on (`use_all_cores`: its affinity mask), unless the user chose already:
+  `JAX_NUM_CPU_DEVICES=k` (or XLA_FLAGS=--xla_force_host_platform_device_count=k) makes k.
+  One device runs through the same shard_map (a mesh of one), so the per-device program is
+  the same whatever the device count, and so are the results, bit for bit.
 * Processes: after `initialize(...)` (a thin wrapper of `jax.distributed.initialize`, CPU
   collectives by gloo), process p of P computes the chunks whose position in the run's list of
   (speed, chunk) pairs is p modulo P; the per-realisation results are then all-gathered
@@ -21,8 +24,39 @@ reads the coordinator, process count and id from SLURM's environment (README, "R
 
 from __future__ import annotations
 
+import os
+
 import jax
 import numpy as np
+
+
+def available_cores() -> int:
+    """The number of cores this process may run on (its CPU affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def use_all_cores() -> int | None:
+    """Make one XLA CPU device of each core this process may run on (`available_cores`).
+
+    Does nothing (returns None) where the user chose already: `JAX_NUM_CPU_DEVICES` (or the
+    `jax_num_cpu_devices` config) or `--xla_force_host_platform_device_count` in XLA_FLAGS,
+    or where JAX's backends have started (the device count can no longer change). Called on
+    `import railjax`; returns the device count it set.
+    """
+    from jax._src import xla_bridge
+
+    if os.environ.get("JAX_NUM_CPU_DEVICES") or jax.config.jax_num_cpu_devices != -1:
+        return None
+    if "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
+        return None
+    if xla_bridge.backends_are_initialized():
+        return None
+    cores = available_cores()
+    jax.config.update("jax_num_cpu_devices", cores)
+    return cores
 
 
 def initialize(coordinator_address: str | None = None, num_processes: int | None = None, process_id: int | None = None, **kwargs) -> None:
@@ -55,11 +89,11 @@ def my_items(items: list, index: int | None = None, count: int | None = None) ->
 
 
 def local_mesh(devices=None):
-    """1-D mesh (axis "realisation") over the given devices (default: all local devices), or
-    None for a single device (plain vmap, no shard_map)."""
+    """1-D mesh (axis "realisation") over the given devices (default: all local devices); a
+    mesh of one device too, so that one device runs the same sharded program as many."""
     devices = jax.local_devices() if devices is None else list(devices)
-    if len(devices) <= 1:
-        return None
+    if not devices:
+        raise ValueError("devices = [] is not allowed; give at least one device (default: all local devices).")
     return jax.sharding.Mesh(np.asarray(devices), ("realisation",))
 
 

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._errors import check_speed
-from ._extremum import hermite_minimum
+from ._extremum import RefinedMinimum
 from ._units import ms_to_kmh
 from .params import Vehicle
 from .simulate import STATUS_MESSAGES, STATUS_OK, SolverOptions, check_vehicle_on_track, default_duration, initial_state, solve, status_code
@@ -40,12 +40,17 @@ atol 1e-7. Measured over 16 realisations of the default turnout at 300 km/h agai
 margin, 900 accepted steps per crossing; rtol 3e-4 / 1e-3 cost 0.65x / 0.5x for 7 / 13 um."""
 
 
-def _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_law, flange, adjoint=None, refine=True, profile=None):
-    """One crossing: margins and lateral displacements (T, W) at the saved instants, its
-    status, step count, and each wheelset's minimum margin to each of its four contact limits
-    (W, 4: left running rail, left check rail, right running rail, right check rail) refined between the saved
-    instants (cubic Hermite through the four side margins and their rates,
-    `railjax._extremum.hermite_minimum`; with refine=False, the smallest saved margin)."""
+def _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_law, flange, adjoint=None, refine=True, profile=None,
+                      stride=1, substeps=None):
+    """One crossing: margins and lateral displacements (T, W) at the trace instants (every
+    `stride`-th of n_save equally spaced instants), its status, step count, each wheelset's
+    minimum margin to each of its four contact limits (W, 4: left running rail, left check
+    rail, right running rail, right check rail) and the safety maxima.
+
+    The minima are refined along the solve (`railjax._extremum.RefinedMinimum`: the cubic
+    Hermite interpolant of the four side margins and their rates through `substeps` points of
+    every step's dense output), so they do not depend on the saved instants; with
+    refine=False, the smallest margin at the saved instants (and no safety maxima)."""
     import diffrax
 
     dynamics = VehicleDynamics.build(vehicle, track, speed, creep_law=creep_law, flange=flange,
@@ -53,8 +58,8 @@ def _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_la
     y0 = initial_state(dynamics)
     n = dynamics.n_dof
 
-    adjoint = adjoint or diffrax.RecursiveCheckpointAdjoint()
     if not refine:
+        adjoint = adjoint or diffrax.RecursiveCheckpointAdjoint()
         def save(t, y, args):
             c = dynamics.evaluate(t, y)[1]
             return c.margin, c.u
@@ -65,10 +70,12 @@ def _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_la
         finite = jnp.all(jnp.isfinite(margin)) & jnp.all(jnp.isfinite(u))
         return margin, u, status_code(sol.result, finite), sol.stats["num_accepted_steps"], min_sides, None
 
-    def kinematics(t, y, args):  # only the kinematics (not the whole right-hand side) at the many instants
-        q, qd = y[:n], y[n:]
-        sides, rates = jax.jvp(dynamics.side_margins, (t, q), (jnp.ones_like(t), qd))
-        return sides.min(axis=-1), dynamics.lateral_displacement(t, q), sides, rates
+    def sides_and_rates(t, y):  # the four side margins (W, 4) and their time derivatives
+        return jax.jvp(dynamics.side_margins, (t, y[:n]), (jnp.ones_like(t), y[n:]))
+
+    def trace(t, y, args):
+        q = y[:n]
+        return dynamics.side_margins(t, q).min(axis=-1), dynamics.lateral_displacement(t, q)
 
     def contact(t, y, args):  # the forces for the safety quantities (2 m sliding means) on a coarser grid
         c = dynamics.evaluate(t, y)[1]
@@ -76,15 +83,24 @@ def _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_la
 
     unit = jnp.linspace(0.0, 1.0, n_save)
     coarse = jnp.linspace(0.0, 1.0, (n_save - 1) // SAFETY_STRIDE + 1)
-    saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=unit * duration, fn=kinematics),
-                                  diffrax.SubSaveAt(ts=coarse * duration, fn=contact)])
-    sol = solve(dynamics, y0, duration, n_save, options, adjoint, saveat=saveat)
-    (margin, u, sides, rates), (x, lateral, load) = sol.ys
-    min_sides = hermite_minimum(unit * duration, sides, rates)
+    saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=unit[::stride] * duration, fn=trace),
+                                  diffrax.SubSaveAt(ts=coarse * duration, fn=contact)], solver_state=True)
+    solver = RefinedMinimum(options.solver, sides_and_rates, REFINE_SUBSTEPS if substeps is None else substeps)
+    # nothing here is differentiated in reverse: plain while loops (diffrax.ForwardMode) trace and
+    # compile in a fraction of the checkpointed loops' time (benchmarks/README.md)
+    adjoint = adjoint or diffrax.ForwardMode()
+    sol = solve(dynamics, y0, duration, n_save, options._replace(solver=solver), adjoint, saveat=saveat)
+    (margin, u), (x, lateral, load) = sol.ys
+    min_sides = RefinedMinimum.minimum(sol.solver_state)
     safety_maxima = _safety_maxima(vehicle, x, lateral, load)
     finite = (jnp.all(jnp.isfinite(margin)) & jnp.all(jnp.isfinite(u)) & jnp.all(jnp.isfinite(min_sides))
               & jnp.all(jnp.isfinite(lateral)) & jnp.all(jnp.isfinite(load)))
     return margin, u, status_code(sol.result, finite), sol.stats["num_accepted_steps"], min_sides, safety_maxima
+
+
+REFINE_SUBSTEPS = 4
+"""Points of each solver step's dense output through which the Monte Carlo's minimum margin is
+refined (`railjax._extremum.RefinedMinimum`)."""
 
 
 SAFETY_STRIDE = 4
@@ -116,12 +132,15 @@ def safety_limits(vehicle) -> dict[str, float]:
 
 
 MC_SAVED_INSTANTS = 4001
-"""Saved instants per crossing in the Monte Carlo (about 35 mm of travel apart over the default
-turnout). The minimum margin is refined between them (`_extremum.hermite_minimum`); measured
-over 64 realisations of the coach at 350 km/h (issue 10): refined on 4001 instants it is within
-0.18 um of the refined minimum on 16001, while on 1001 instants a sharp dip (flange or check-rail
-contact) can still be missed by up to 0.18 mm; the smallest of 1001 samples was 0.16 mm off and
-flipped 2 of the 64 realisations."""
+"""The Monte Carlo's grid of instants per crossing (about 35 mm of travel apart over the default
+turnout): the traces are kept at every `stride`-th of them (about `trace_points`), the safety
+forces at every `SAFETY_STRIDE`-th. The minimum margin does not use it: it is refined along the
+solver's steps (`REFINE_SUBSTEPS`). History (issue 10): the smallest of 1001 saved margins was
+up to 0.16 mm off and flipped 2 of 64 realisations of the coach at 350 km/h; refining between
+4001 saved instants fixed that but saving them cost 3.4x the crossing (under vmap each saved
+instant passes over the whole save buffer); refining along the steps costs no buffer and
+agrees with the Hermite minimum on 16001 instants to 0.6 um (8 realisations, 350 km/h), below
+the solver's own error."""
 
 KERNEL_OUTPUTS = ("min", "min_ws", "min_running", "min_check", "status", "steps", *SAFETY_OUTPUTS, "margin", "y")
 """Per-realisation outputs of a chunk: minimum margin (), per wheelset (W,), to the running
@@ -141,10 +160,10 @@ def _chunk_kernel(vehicle, turnout, generator, key, indices, speed, duration, n_
         def one(index):
             track = generator.realisation(turnout, key, index)
             margin, u, status, steps, sides, safety = _crossing_margins(vehicle, track, speed, duration, n_save, options,
-                                                                        creep_law, flange, profile=profile)
+                                                                        creep_law, flange, profile=profile, stride=stride)
             min_ws = sides.min(axis=-1)
             running, check = sides[:, ::2].min(), sides[:, 1::2].min()
-            return (min_ws.min(), min_ws, running, check, status, steps, *safety, margin[::stride], u[::stride])
+            return (min_ws.min(), min_ws, running, check, status, steps, *safety, margin, u)
 
         return jax.vmap(one)(idx)
 
@@ -316,8 +335,9 @@ def monte_carlo(
     progress: a tqdm bar on stderr (realisations done over all speeds, rate, time left;
     "compiling the crossing kernel" while the first chunk compiles); failure_policy:
     "unstable" or "exclude"; creep_law, flange, contact, profile, options: as for `simulate`
-    (contact="profile": each realisation's gauge changes the contact geometry itself); n_save: saved
-    instants per crossing (static); options default to `MC_SOLVER_OPTIONS`; trace_points:
+    (contact="profile": each realisation's gauge changes the contact geometry itself); n_save: the
+    grid of instants the traces and safety forces are taken from (static; the minimum margin
+    is refined along the solver's steps, whatever n_save); options default to `MC_SOLVER_OPTIONS`; trace_points:
     approximate number of trace points kept; keep_traces: keep the margin and displacement
     traces (2 x trace_points x W floats per realisation, needed by the pointwise estimator and
     the figures); with False only the per-realisation minima and status are kept.

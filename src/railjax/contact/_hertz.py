@@ -40,40 +40,41 @@ def elliptic_ke(m: Float[Array, "..."]) -> tuple[Float[Array, "..."], Float[Arra
     return k, k * (1.0 - csum)
 
 
-def _shape_residual(ratio_ba, curvature_ratio):
-    """f(k) = ((1/k^2) E(e) - K(e)) / (K(e) - E(e)) - B/A with k = b/a, e^2 = 1 - k^2."""
-    k2 = ratio_ba**2
-    e2 = 1.0 - k2
-    kk, ee = elliptic_ke(e2)
-    return (ee / k2 - kk) / (kk - ee) - curvature_ratio
+def _log_curvature_ratio(log_k):
+    """log(B/A) as a function of log(b/a) (Johnson 4.39): nearly linear (slope -3/2), so
+    Newton's method on it converges in a couple of steps."""
+    k2 = jnp.exp(2.0 * log_k)
+    kk, ee = elliptic_ke(1.0 - k2)
+    return jnp.log((ee / k2 - kk) / (kk - ee))
+
+
+_NEWTON_STEPS = 3  # from Greenwood's start: 4e-3, 8e-8, 2e-12 relative error over B/A in [1, 1e5]
 
 
 def ellipse_axis_ratio(curvature_ratio: Float[Array, "..."]) -> Float[Array, "..."]:
     """Short over long semi-axis, b/a in (0, 1], for a curvature ratio B/A >= 1 (Johnson 4.39).
 
-    Solved by bisection in k = b/a (monotone), made differentiable by one Newton step whose
-    derivative is that of the implicit function (dk/dq = -f_q / f_k at the root).
+    Newton's method on log(B/A) as a function of log(b/a), started from Greenwood's
+    approximation b/a = (A/B)^(2/3) (Johnson 1985, eq. 4.45 and its discussion); the last
+    step is taken on the traced input, so the derivative is that of the implicit function
+    (dk/dq = -f_q / f_k at the root). Near a circle (B/A < 1 + 1e-6, where the residual is
+    0/0 in floating point) Greenwood's value is kept, exact to first order in B/A - 1.
     """
     q = jnp.asarray(curvature_ratio, dtype=float)
     q_nd = jax.lax.stop_gradient(q)
-    lo = jnp.full_like(q_nd, 1e-4)
-    hi = jnp.full_like(q_nd, 1.0 - 1e-9)
-
-    def body(_, bounds):
-        lo, hi = bounds
-        mid = 0.5 * (lo + hi)
-        # the residual decreases with k: positive means the root is at larger k
-        positive = _shape_residual(mid, q_nd) > 0
-        return jnp.where(positive, mid, lo), jnp.where(positive, hi, mid)
-
-    lo, hi = jax.lax.fori_loop(0, 60, body, (lo, hi))
-    k0 = jax.lax.stop_gradient(0.5 * (lo + hi))
-    f, dfdk = jax.jvp(lambda k: _shape_residual(k, q), (k0,), (jnp.ones_like(k0),))
-    # at q == 1 (circle) the residual's k-derivative vanishes; there k = 1 exactly
-    circle = q_nd <= 1.0 + 1e-12
-    safe = jnp.where(circle, 1.0, dfdk)
-    k = k0 - jnp.where(circle, 0.0, f / safe)
-    return jnp.where(circle, 1.0, k)
+    near_circle = q_nd < 1.0 + 1e-6
+    q_safe = jnp.where(near_circle, 2.0, q_nd)
+    s_max = jnp.log(1.0 - 1e-9)
+    log_q = jnp.log(q_safe)
+    s = jnp.minimum(-2.0 / 3.0 * log_q, s_max)
+    for _ in range(_NEWTON_STEPS):
+        f, df = jax.jvp(_log_curvature_ratio, (s,), (jnp.ones_like(s),))
+        s = jnp.minimum(s - (f - log_q) / df, s_max)
+    s0 = jax.lax.stop_gradient(s)
+    f, df = jax.jvp(_log_curvature_ratio, (s0,), (jnp.ones_like(s0),))
+    s = s0 - (f - jnp.log(jnp.where(near_circle, 2.0, q))) / df  # zero at the root; its derivative is the implicit one
+    greenwood = q ** (-2.0 / 3.0)
+    return jnp.where(near_circle, greenwood, jnp.exp(s))
 
 
 class HertzEllipse(NamedTuple):

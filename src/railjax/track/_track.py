@@ -19,7 +19,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._errors import is_concrete
-from ._interp import hermite_uniform, hermite_uniform_c2
+from ._interp import cubic_at, quintic_at, stencil
 from ._support import RAIL_60E1_BENDING_STIFFNESS, winkler_point_stiffness
 
 NOMINAL_GAUGE = 1.435
@@ -145,11 +145,13 @@ class Track(eqx.Module):
         """Every track quantity at positions x (m): C1 cubic interpolation, the alignment C2 quintic
         (its curvature enters the yaw creepage; `railjax.track._interp`)."""
 
+        st = stencil(self.n_samples, self.x_start, self.dx, x)  # one stencil for all fields
+
         def f(values):
-            return hermite_uniform(values, self.x_start, self.dx, x)
+            return cubic_at(values, st)
 
         gauge, gauge_slope, _ = f(self.gauge)
-        y, dy, d2y = hermite_uniform_c2(self.alignment, self.x_start, self.dx, x)  # its curvature enters the EOM
+        y, dy, d2y = quintic_at(self.alignment, st)  # its curvature enters the EOM
         zl, dzl, _ = f(self.vertical_left)
         zr, dzr, _ = f(self.vertical_right)
         kl, _, _ = f(self.stiffness_left)
