@@ -65,10 +65,9 @@ class RefinedMinimum(diffrax.AbstractAdaptiveSolver, diffrax.AbstractWrappedSolv
     solver state. diffrax keeps a step's solver state only when it accepts the step, so the
     carried minimum is over accepted steps, i.e. over the computed trajectory [t_start, t_end].
 
-    Why not save the signal at many instants and refine afterwards: under `jax.vmap` every
-    saved instant costs a pass over the whole save buffer, so refining on a fine fixed grid
-    costs O(n_save^2); here the cost is `substeps` signal evaluations per step and no buffer,
-    and the refinement follows the step size (finest where the dynamics are sharpest).
+    Compared with saving the signal on a fine fixed grid and refining afterwards: no save
+    buffer, `substeps` signal evaluations per step (each step's rejected tries included), and
+    the refinement follows the step size (finest where the dynamics are sharpest).
 
     Read the result with `SaveAt(solver_state=True)`: `RefinedMinimum.minimum(sol.solver_state)`.
     """

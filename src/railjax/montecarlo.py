@@ -41,14 +41,14 @@ margin, 900 accepted steps per crossing; rtol 3e-4 / 1e-3 cost 0.65x / 0.5x for 
 
 
 def _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_law, flange, adjoint=None, refine=True, profile=None,
-                      stride=1, substeps=None):
+                      stride=1):
     """One crossing: margins and lateral displacements (T, W) at the trace instants (every
     `stride`-th of n_save equally spaced instants), its status, step count, each wheelset's
     minimum margin to each of its four contact limits (W, 4: left running rail, left check
     rail, right running rail, right check rail) and the safety maxima.
 
     The minima are refined along the solve (`railjax._extremum.RefinedMinimum`: the cubic
-    Hermite interpolant of the four side margins and their rates through `substeps` points of
+    Hermite interpolant of the four side margins and their rates through `REFINE_SUBSTEPS` points of
     every step's dense output), so they do not depend on the saved instants; with
     refine=False, the smallest margin at the saved instants (and no safety maxima)."""
     import diffrax
@@ -85,7 +85,7 @@ def _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_la
     coarse = jnp.linspace(0.0, 1.0, (n_save - 1) // SAFETY_STRIDE + 1)
     saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=unit[::stride] * duration, fn=trace),
                                   diffrax.SubSaveAt(ts=coarse * duration, fn=contact)], solver_state=True)
-    solver = RefinedMinimum(options.solver, sides_and_rates, REFINE_SUBSTEPS if substeps is None else substeps)
+    solver = RefinedMinimum(options.solver, sides_and_rates, REFINE_SUBSTEPS)
     # nothing here is differentiated in reverse: plain while loops (diffrax.ForwardMode) trace and
     # compile in a fraction of the checkpointed loops' time (benchmarks/README.md)
     adjoint = adjoint or diffrax.ForwardMode()
@@ -137,10 +137,10 @@ turnout): the traces are kept at every `stride`-th of them (about `trace_points`
 forces at every `SAFETY_STRIDE`-th. The minimum margin does not use it: it is refined along the
 solver's steps (`REFINE_SUBSTEPS`). History (issue 10): the smallest of 1001 saved margins was
 up to 0.16 mm off and flipped 2 of 64 realisations of the coach at 350 km/h; refining between
-4001 saved instants fixed that but saving them cost 3.4x the crossing (under vmap each saved
-instant passes over the whole save buffer); refining along the steps costs no buffer and
-agrees with the Hermite minimum on 16001 instants to 0.6 um (8 realisations, 350 km/h), below
-the solver's own error."""
+4001 saved instants fixed that; refining along the steps needs no fine save grid, costs about
+the same (this release is 1.08x faster per crossing, benchmarks/kernel_regression.py) and agrees
+with the Hermite minimum on 16001 instants to 0.6 um (8 realisations, 350 km/h), below the
+solver's own error."""
 
 KERNEL_OUTPUTS = ("min", "min_ws", "min_running", "min_check", "status", "steps", *SAFETY_OUTPUTS, "margin", "y")
 """Per-realisation outputs of a chunk: minimum margin (), per wheelset (W,), to the running
