@@ -244,6 +244,30 @@ def test_profile_geometry_reproduces_its_table_and_has_the_interface_fields(geom
     assert float(geometry(0.0).rise) == pytest.approx(0.0, abs=1e-6)  # 0 up to the smoothing of the centred jump
 
 
+def test_tabulated_hertz_shape_gives_the_creep_coefficients_of_the_solved_contact(geometry):
+    """The profile tier tabulates each contact's Hertz shape (axis ratio, area factor) instead of
+    solving Hertz in every evaluation. Its Kalker creep coefficients equal Hertz-Kalker (Johnson
+    1985 eqs. 4.37-4.41, Kalker's Table E.3; both held against Johnson's tables in
+    test_contact.py) solved on the interpolated radius and curvatures to 1e-6, and, away from
+    the contact jumps, on the unsmoothed rigid contact solution within 2 % (the tables'
+    0.25 mm smoothing moves the curvatures)."""
+    from railjax.contact import creep_coefficients, hertz_kalker_coefficients
+    from railjax.contact._profile_geometry import HERTZ_CURVATURE_FLOOR, NOMINAL_RADIUS
+
+    u = np.array([-2.05, 0.4, 1.8, 3.33]) * MM
+    q0, E, nu = 68.7e3, 2.1e11, 0.28
+    c = geometry.running(jnp.asarray(u), 1.436)
+    got = np.array(creep_coefficients(q0, c.kalker_abscissa, c.hertz_area, E, nu))
+    d = geometry(jnp.asarray(u), 1.436)
+    solved_here = hertz_kalker_coefficients(
+        q0, NOMINAL_RADIUS + d.delta_r, jnp.maximum(d.wheel_curvature + d.rail_curvature, HERTZ_CURVATURE_FLOOR), E, nu)
+    np.testing.assert_allclose(got, np.array(solved_here), rtol=1e-6)
+    t = contact_table(s1002(), rail_60e1(), u, [1.436])
+    curvature = np.maximum(t.wheel_curvature[0] + t.rail_curvature[0], HERTZ_CURVATURE_FLOOR)
+    want = np.array(hertz_kalker_coefficients(q0, NOMINAL_RADIUS + t.delta_r[0], curvature, E, nu))
+    np.testing.assert_allclose(got, want, rtol=2e-2)
+
+
 def _flat(geometry):
     """All interpolated fields at (u, G) as one vector (delta_r, gamma, contact_lateral,
     curvatures, roll, rise)."""

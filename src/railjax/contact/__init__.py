@@ -10,8 +10,11 @@ from ._geometry import AbstractContactGeometry as AbstractContactGeometry
 from ._geometry import ConicalGeometry as ConicalGeometry, ContactPoints as ContactPoints
 from ._hertz import HertzEllipse as HertzEllipse, ellipse_axis_ratio as ellipse_axis_ratio
 from ._hertz import elliptic_ke as elliptic_ke, hertz_ellipse as hertz_ellipse
+from ._hertz import HertzShape as HertzShape, hertz_shape as hertz_shape, reduced_modulus as reduced_modulus
 from ._kalker import hertz_kalker_coefficients as hertz_kalker_coefficients
 from ._kalker import kalker_coefficients as kalker_coefficients, kalker_table as kalker_table
+from ._kalker import creep_coefficients as creep_coefficients, kalker_abscissa as kalker_abscissa
+from ._kalker import kalker_at_abscissa as kalker_at_abscissa
 from ._kalker import reference_creep_coefficients as reference_creep_coefficients
 from ._profile_geometry import ContactTable as ContactTable, ProfileGeometry as ProfileGeometry
 from ._profile_geometry import contact_table as contact_table, two_point_offsets as two_point_offsets

@@ -50,6 +50,12 @@ class ContactPoints(NamedTuple):
     """Transverse curvature of the left and right rail profile at the contact, 1/m (convex +)."""
     contact_lateral: Float[Array, "... 2"]
     """Lateral offset of each contact point from the nominal +-b, m, positive outwards."""
+    kalker_abscissa: Float[Array, "... 2"] | None = None
+    """Profile tier: each contact's Hertz axis ratio a/b on Kalker's table axis
+    (`railjax.contact.kalker_abscissa`); None where the tier does not tabulate it."""
+    hertz_area: Float[Array, "... 2"] | None = None
+    """Profile tier: each contact's Hertz area factor, a b / (N / E*)^(2/3), m^(2/3)
+    (`railjax.contact.hertz_shape`); None where the tier does not tabulate it."""
 
 
 class AbstractContactGeometry(eqx.Module):

@@ -84,6 +84,41 @@ class HertzEllipse(NamedTuple):
     b: Float[Array, "..."]
 
 
+class HertzShape(NamedTuple):
+    """The load- and material-free part of a Hertz contact: the ellipse's axis ratio and the
+    factor of its area, a b = area_factor (N / E*)^(2/3)."""
+
+    a_over_b: Float[Array, "..."]
+    """Semi-axis along x (rolling) over the semi-axis along y (lateral), -."""
+    area_factor: Float[Array, "..."]
+    """a b / (N / E*)^(2/3), m^(2/3)."""
+
+
+def hertz_shape(curvature_x: Float[Array, "..."], curvature_y: Float[Array, "..."]) -> HertzShape:
+    """Axis ratio and area factor of the Hertz ellipse for the curvature sums (1/m) along x
+    (rolling: 1/r_wheel + 1/R_rail,x) and y (transverse: wheel + rail), both > 0.
+
+    With A = curvature_x / 2, B = curvature_y / 2, the short/long ratio k from B/A
+    (`ellipse_axis_ratio`) and A + B = 3 N E(e) / (2 pi a_long b_short^2 E*), b_short = k a_long
+    (Johnson 1985, eqs. 4.37-4.41):
+        a_long = (3 E(e) / (2 pi k^2 (A + B)))^(1/3) (N / E*)^(1/3),
+        a b = k a_long^2 = area_factor (N / E*)^(2/3);
+    the long semi-axis lies along the smaller curvature.
+    """
+    A = 0.5 * jnp.asarray(curvature_x, dtype=float)
+    B = 0.5 * jnp.asarray(curvature_y, dtype=float)
+    small, large = jnp.minimum(A, B), jnp.maximum(A, B)
+    k = ellipse_axis_ratio(large / small)  # short/long
+    _, ee = elliptic_ke(1.0 - k**2)
+    area = k * (3.0 * ee / (2.0 * jnp.pi * k**2 * (A + B))) ** (2.0 / 3.0)
+    return HertzShape(a_over_b=jnp.where(A <= B, 1.0 / k, k), area_factor=area)
+
+
+def reduced_modulus(youngs_modulus, poisson_ratio):
+    """E* of two bodies of one material, Pa: 1/E* = 2 (1 - nu^2) / E (Johnson 1985, eq. 4.22)."""
+    return youngs_modulus / (2.0 * (1.0 - poisson_ratio**2))
+
+
 def hertz_ellipse(
     normal_load: Float[Array, "..."],
     curvature_x: Float[Array, "..."],
@@ -100,20 +135,10 @@ def hertz_ellipse(
       * curvature_y: sum of the transverse curvatures of wheel and rail, 1/m.
       * youngs_modulus E (Pa), poisson_ratio nu.
 
-    **Returns:** `HertzEllipse(a, b)` with A = curvature_x / 2, B = curvature_y / 2
-    (Johnson 1985, eqs. 4.37-4.41): the longer semi-axis lies along the smaller curvature.
+    **Returns:** `HertzEllipse(a, b)` from `hertz_shape`: a b = area_factor (N / E*)^(2/3),
+    a / b = a_over_b (Johnson 1985, eqs. 4.37-4.41).
     """
-    A = 0.5 * jnp.asarray(curvature_x, dtype=float)
-    B = 0.5 * jnp.asarray(curvature_y, dtype=float)
-    small, large = jnp.minimum(A, B), jnp.maximum(A, B)
-    k = ellipse_axis_ratio(large / small)  # short/long
-    e2 = 1.0 - k**2
-    _, ee = elliptic_ke(e2)
-    e_star = youngs_modulus / (2.0 * (1.0 - poisson_ratio**2))
+    shape = hertz_shape(curvature_x, curvature_y)
     n = jnp.maximum(jnp.asarray(normal_load, dtype=float), 0.0)
-    # A + B = 3 N E(e) / (2 pi a_long b_short^2 E*),  b_short = k a_long
-    a_long = jnp.cbrt(3.0 * n * ee / (2.0 * jnp.pi * k**2 * e_star * (A + B)))
-    b_short = k * a_long
-    a_x = jnp.where(A <= B, a_long, b_short)
-    b_y = jnp.where(A <= B, b_short, a_long)
-    return HertzEllipse(a=a_x, b=b_y)
+    ab = shape.area_factor * jnp.cbrt(n / reduced_modulus(youngs_modulus, poisson_ratio)) ** 2
+    return HertzEllipse(a=jnp.sqrt(ab * shape.a_over_b), b=jnp.sqrt(ab / shape.a_over_b))

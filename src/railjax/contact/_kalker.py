@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._creep import CreepCoefficients
-from ._hertz import hertz_ellipse
+from ._hertz import hertz_shape, reduced_modulus
 
 _NU = (0.0, 0.25, 0.5)
 
@@ -44,28 +44,55 @@ def kalker_table() -> tuple[np.ndarray, np.ndarray]:
         table.setdefault(round(s, 6), {})[nu] = [float(r[idx[c]]) for c in ("C11", "C22", "C23", "C33")]
     s_axis = np.array(sorted(table))
     coeffs = np.array([[table[s][nu] for nu in _NU] for s in s_axis])
+    if not np.allclose(np.diff(s_axis), s_axis[1] - s_axis[0]):  # kalker_at_abscissa divides by the spacing
+        raise ValueError(f"Kalker table abscissae {s_axis} are not equally spaced")
     return s_axis, coeffs
+
+
+def kalker_abscissa(a_over_b):
+    """The joined axis of Kalker's table: s = a/b (a <= b), 2 - b/a (a >= b); C1 at a = b."""
+    ab = jnp.asarray(a_over_b, dtype=float)
+    return jnp.where(ab <= 1.0, ab, 2.0 - 1.0 / jnp.maximum(ab, 1.0))
+
+
+def kalker_at_abscissa(s, poisson_ratio):
+    """(C11, C22, C23, C33) at the table abscissa s (`kalker_abscissa`) and Poisson's ratio nu:
+    piecewise linear in s (the table's nodes are equally spaced, so the cell is found by
+    division), linear in nu between 0, 0.25, 0.5; clamped outside the table."""
+    s_axis, coeffs = kalker_table()
+    h = float(s_axis[1] - s_axis[0])
+    r = (jnp.clip(jnp.asarray(s, dtype=float), s_axis[0], s_axis[-1]) - s_axis[0]) / h
+    i = jnp.clip(jnp.floor(r), 0, len(s_axis) - 2).astype(jnp.int32)
+    w = r - i
+    # linear in nu: hat-function weights on the nodes 0, 0.25, 0.5
+    nu = jnp.clip(jnp.asarray(poisson_ratio, dtype=float), 0.0, 0.5)
+    weights = jnp.maximum(0.0, 1.0 - jnp.abs(nu[..., None] - jnp.asarray(_NU)) / 0.25)  # (..., 3)
+    cs = jnp.asarray(coeffs)
+    if jnp.ndim(nu) == 0:  # one material (the usual case): the table at nu first, then one lookup
+        c_nu = jnp.sum(weights[:, None] * cs, axis=-2)  # (n, 4)
+        c = (1.0 - w)[..., None] * c_nu[i] + w[..., None] * c_nu[i + 1]
+    else:
+        c_s = (1.0 - w)[..., None, None] * cs[i] + w[..., None, None] * cs[i + 1]  # (..., 3, 4)
+        c = jnp.sum(weights[..., :, None] * c_s, axis=-2)
+    return c[..., 0], c[..., 1], c[..., 2], c[..., 3]
 
 
 def kalker_coefficients(a_over_b, poisson_ratio):
     """(C11, C22, C23, C33) at axis ratio a/b (a rolling, b lateral) and Poisson's ratio nu."""
-    s_axis, coeffs = kalker_table()
-    ab = jnp.asarray(a_over_b, dtype=float)
-    s = jnp.where(ab <= 1.0, ab, 2.0 - 1.0 / jnp.maximum(ab, 1.0))
-    s = jnp.clip(s, s_axis[0], s_axis[-1])
-    cs = jnp.asarray(coeffs)
-    # piecewise linear in s
-    i = jnp.clip(jnp.searchsorted(jnp.asarray(s_axis), s, side="right") - 1, 0, len(s_axis) - 2)
-    s0 = jnp.asarray(s_axis)[i]
-    s1 = jnp.asarray(s_axis)[i + 1]
-    w = (s - s0) / (s1 - s0)
-    c_s = (1.0 - w)[..., None, None] * cs[i] + w[..., None, None] * cs[i + 1]  # (..., 3, 4)
-    # linear in nu: hat-function weights on the nodes 0, 0.25, 0.5
-    nu = jnp.clip(jnp.asarray(poisson_ratio, dtype=float), 0.0, 0.5)
-    nodes = jnp.asarray(_NU)
-    weights = jnp.maximum(0.0, 1.0 - jnp.abs(nu[..., None] - nodes) / 0.25)  # (..., 3)
-    c = jnp.sum(weights[..., :, None] * c_s, axis=-2)
-    return c[..., 0], c[..., 1], c[..., 2], c[..., 3]
+    return kalker_at_abscissa(kalker_abscissa(a_over_b), poisson_ratio)
+
+
+def creep_coefficients(normal_load, kalker_s, area_factor, youngs_modulus, poisson_ratio) -> CreepCoefficients:
+    """f_ij of one contact from its Hertz shape: the table abscissa s of a/b (`kalker_abscissa`)
+    and the area factor, a b = area_factor (N / E*)^(2/3) (`hertz_shape`); N in N, E in Pa.
+
+    f11 = G a b C11, f22 = G a b C22, f23 = G (a b)^(3/2) C23, f33 = G (a b)^2 C33 (module
+    docstring)."""
+    c11, c22, c23, c33 = kalker_at_abscissa(kalker_s, poisson_ratio)
+    n = jnp.maximum(jnp.asarray(normal_load, dtype=float), 0.0)
+    ab = area_factor * jnp.cbrt(n / reduced_modulus(youngs_modulus, poisson_ratio)) ** 2
+    g = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
+    return CreepCoefficients(g * ab * c11, g * ab * c22, g * ab * jnp.sqrt(ab) * c23, g * ab * ab * c33)
 
 
 def hertz_kalker_coefficients(normal_load, rolling_radius, transverse_curvature, youngs_modulus, poisson_ratio) -> CreepCoefficients:
@@ -74,11 +101,8 @@ def hertz_kalker_coefficients(normal_load, rolling_radius, transverse_curvature,
     **Arguments:** normal_load N (N); rolling_radius r (m; the straight rail has no longitudinal
     curvature); transverse_curvature: wheel + rail transverse curvature (1/m); E (Pa), nu (-).
     """
-    ell = hertz_ellipse(normal_load, 1.0 / rolling_radius, transverse_curvature, youngs_modulus, poisson_ratio)
-    c11, c22, c23, c33 = kalker_coefficients(ell.a / ell.b, poisson_ratio)
-    g = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
-    ab = ell.a * ell.b
-    return CreepCoefficients(g * ab * c11, g * ab * c22, g * ab**1.5 * c23, g * ab**2 * c33)
+    shape = hertz_shape(1.0 / jnp.asarray(rolling_radius, dtype=float), transverse_curvature)
+    return creep_coefficients(normal_load, kalker_abscissa(shape.a_over_b), shape.area_factor, youngs_modulus, poisson_ratio)
 
 
 def reference_creep_coefficients(vehicle) -> CreepCoefficients:

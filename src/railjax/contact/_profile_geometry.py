@@ -71,6 +71,10 @@ DEFAULT_SMOOTHING = 2.5e-4
 """Width (m) over which the tables are smoothed along y before interpolation (the contact jumps)."""
 
 _N_FIELDS = 12  # delta_r(2), gamma(2), contact_lateral(2), wheel_curv(2), rail_curv(2), roll, rise
+HERTZ_CURVATURE_FLOOR = 0.1
+"""1/m: floor of the transverse curvature sum in the Hertz problem (the centred S1002/60E1 contact
+is nearly conformal, 0.89 1/m; a concave flange root can make the sum vanish or turn negative,
+where Hertz theory has no ellipse). A numerical choice, not from a reference."""
 
 
 def inclination_angle(inclination: float) -> float:
@@ -406,6 +410,29 @@ def _cell(x, x0, h, n):
     return i, r - i
 
 
+def _hermite_coefficients(fields: np.ndarray, y_step: float, gauge_step: float) -> np.ndarray:
+    """(n_g, n_y, 4, F): values, and the PCHIP slopes d/dy, d/dG, d2/dydG scaled to one cell."""
+    fy = _node_slopes(fields, y_step, axis=1)
+    fg = _node_slopes(fields, gauge_step, axis=0)
+    fyg = _node_slopes(fy, gauge_step, axis=0)
+    return np.stack([fields, fy * y_step, fg * gauge_step, fyg * y_step * gauge_step], axis=-2)
+
+
+def _split_fields(fields: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The solved (smoothed) fields, in the `_N_FIELDS` order, as the three tables of
+    `ProfileGeometry` (coefficients, motion, detail), each contact's Hertz shape computed on the
+    nodes."""
+    from ._hertz import hertz_shape
+    from ._kalker import kalker_abscissa
+
+    delta_r, gamma, lateral = fields[..., 0:2], fields[..., 2:4], fields[..., 4:6]
+    k_wheel, k_rail, roll, rise = fields[..., 6:8], fields[..., 8:10], fields[..., 10:11], fields[..., 11:12]
+    shape = hertz_shape(1.0 / (radius + delta_r), np.maximum(k_wheel + k_rail, HERTZ_CURVATURE_FLOOR))
+    s_kalker = np.asarray(kalker_abscissa(shape.a_over_b))
+    running = np.concatenate([delta_r, gamma, s_kalker, np.asarray(shape.area_factor)], axis=-1)
+    return running, np.concatenate([roll, rise], axis=-1), np.concatenate([lateral, k_wheel, k_rail], axis=-1)
+
+
 class ProfileGeometry(AbstractContactGeometry):
     """Profile tier: tabulated rigid-wheelset contact functions, interpolated C1 in (u, G).
 
@@ -424,10 +451,20 @@ class ProfileGeometry(AbstractContactGeometry):
     inclination. Outside the table u and G are clamped (held at the edge values); the table
     spans |u| <= y_max and the gauge range it was built for.
 
+    Three tables: `coefficients` and `motion_table` hold what the equations of motion read in every
+    evaluation (`running`): delta_r, gamma and each contact's Hertz shape -- the Kalker abscissa
+    of its axis ratio and its area factor, `hertz_shape` at the table's radius r0 + delta_r and
+    the transverse curvature sum floored at `HERTZ_CURVATURE_FLOOR`, computed on the nodes and
+    interpolated like the rest --, and (`motion_table`) the roll and rise, whose rates the equations
+    also need (`jax.jvp(geometry.motion, ...)`: only these two fields carry a tangent); `detail`
+    holds the contact positions and the curvatures.
+
     `raw_delta_r` keeps the unsmoothed r_l - r_r on the grid for the EN 15302 conicity.
     """
 
-    coefficients: Float[Array, "n_incl n_gauge n_y 4 12"]
+    coefficients: Float[Array, "n_incl n_gauge n_y 4 8"]
+    motion_table: Float[Array, "n_incl n_gauge n_y 4 2"]
+    detail: Float[Array, "n_incl n_gauge n_y 4 6"]
     two_point: Float[Array, "n_incl n_gauge 2 2"]
     raw_delta_r: Float[Array, "n_incl n_gauge n_y"]
     y0: float = eqx.field(static=True)
@@ -501,7 +538,7 @@ class ProfileGeometry(AbstractContactGeometry):
         n_y = 2 * int(round(y_max / y_step)) + 1
         y = -y_max + y_step * np.arange(n_y)
         kw = dict(flange_back_spacing=flange_back_spacing, radius=radius, half_distance=half_distance, with_roll=with_roll)
-        coeffs, tp, raw = [], [], []
+        coeffs, motions, details, tp, raw = [], [], [], [], []
         half = n_y // 2  # y[half] == 0; the same wheel and rail on both sides: solve u >= 0, mirror
         for i in incl:
             t = contact_table(wheel, rail, y[half:], gauge, i, **kw)
@@ -523,15 +560,15 @@ class ProfileGeometry(AbstractContactGeometry):
                 j_nom = int(np.argmin(np.abs(gauge - nominal_gauge)))
                 if abs(gauge[j_nom] - nominal_gauge) < 1e-12:
                     fields[..., 11] -= fields[j_nom, half, 11]
-            fy = _node_slopes(fields, y_step, axis=1)
-            fg = _node_slopes(fields, gauge_step, axis=0)
-            fyg = _node_slopes(fy, gauge_step, axis=0)
-            coeffs.append(np.stack([fields, fy * y_step, fg * gauge_step, fyg * y_step * gauge_step], axis=-2))
+            running, motion, detail = _split_fields(fields, radius)
+            coeffs.append(_hermite_coefficients(running, y_step, gauge_step))
+            motions.append(_hermite_coefficients(motion, y_step, gauge_step))
+            details.append(_hermite_coefficients(detail, y_step, gauge_step))
             off = two_point_offsets(wheel, rail, gauge, i, **kw)
             tp.append(np.stack([off, _node_slopes(off, gauge_step, axis=0) * gauge_step], axis=-2))
             raw.append(dr_raw)
         return cls(
-            coefficients=jnp.asarray(np.stack(coeffs)), two_point=jnp.asarray(np.stack(tp)),
+            coefficients=jnp.asarray(np.stack(coeffs)), motion_table=jnp.asarray(np.stack(motions)), detail=jnp.asarray(np.stack(details)), two_point=jnp.asarray(np.stack(tp)),
             raw_delta_r=jnp.asarray(np.stack(raw)), y0=float(y[0]), y_step=float(y_step), gauge0=float(gauge[0]),
             gauge_step=float(gauge_step), inclinations=incl, nominal_gauge=float(nominal_gauge), smoothing=float(smoothing),
             description=f"{wheel.name} on {rail.name}, A_R {flange_back_spacing} m, r0 {radius} m, "
@@ -561,39 +598,56 @@ class ProfileGeometry(AbstractContactGeometry):
         onehot = lambda idx: jnp.arange(n) == idx[..., None]  # noqa: E731
         return w + onehot(k) * (1 - t)[..., None] + onehot(k + 1) * t[..., None]
 
-    def _fields(self, u, gauge, inclination):
+    def _lookup(self, table, u, gauge, inclination):
+        """Bicubic Hermite value of every field of `table` at (u, G), linear between inclinations."""
         u = jnp.asarray(u, dtype=float)
         g = jnp.asarray(self.nominal_gauge if gauge is None else gauge, dtype=float)
         u, g = jnp.broadcast_arrays(u, g)
-        n_i, n_g, n_y = self.coefficients.shape[:3]
+        n_i, n_g, n_y = table.shape[:3]
         i, t = _cell(u, self.y0, self.y_step, n_y)
         j, s = _cell(g, self.gauge0, self.gauge_step, n_g)
         ht, hs = _hermite(t), _hermite(s)
         out = 0.0
         for a in (0, 1):
             for b in (0, 1):
-                c = self.coefficients[:, j + b, i + a]  # (n_i, ..., 4, 12)
+                c = table[:, j + b, i + a]  # (n_i, ..., 4, fields)
                 wv_y, wd_y = ht[a], ht[2 + a]
                 wv_g, wd_g = hs[b], hs[2 + b]
-                w = jnp.stack([wv_y * wv_g, wd_y * wv_g, wv_y * wd_g, wd_y * wd_g], axis=-1)  # (..., 4)
-                out = out + jnp.einsum("...k,i...kc->i...c", w, c)
+                # four products summed by hand, not an einsum: XLA:CPU runs a batched dot (or a
+                # reduction) of these tiny shapes several times slower
+                w = (wv_y * wv_g, wd_y * wv_g, wv_y * wd_g, wd_y * wd_g)
+                for k in range(4):
+                    out = out + w[k][..., None] * c[..., k, :]
         weights = self._weights(inclination)
-        if weights is None:
-            return out[0]
-        return jnp.einsum("...i,i...c->...c", weights, out)
+        return out[0] if weights is None else jnp.einsum("...i,i...c->...c", weights, out)
+
+    def motion(self, u, gauge=None, inclination=None) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
+        """Wheelset roll (rad) and rise (m) at lateral displacement u (m) on gauge G (m)."""
+        f = self._lookup(self.motion_table, u, gauge, inclination)
+        return f[..., 0], f[..., 1]
+
+    def running(self, u, gauge=None, inclination=None) -> ContactPoints:
+        """What the equations of motion need at lateral displacement u (m) on gauge G (m):
+        delta_r, gamma, roll, rise and each contact's Hertz shape (kalker_abscissa,
+        hertz_area); the detail fields (curvatures, contact positions) are None."""
+        f = self._lookup(self.coefficients, u, gauge, inclination)
+        roll, rise = self.motion(u, gauge, inclination)
+        return ContactPoints(
+            delta_r=f[..., 0:2], gamma=f[..., 2:4], roll=roll, rise=rise,
+            wheel_curvature=None, rail_curvature=None, contact_lateral=None,
+            kalker_abscissa=f[..., 4:6], hertz_area=f[..., 6:8],
+        )
 
     def __call__(self, u, gauge=None, inclination=None) -> ContactPoints:
         """Contact functions at lateral displacement u (m, left positive) on gauge G (m).
 
         gauge=None: the table's nominal gauge; inclination=None: the first tabulated one.
         Returns `ContactPoints` (see `_geometry.py`): delta_r, gamma, roll, rise,
-        wheel_curvature, rail_curvature, contact_lateral.
+        wheel_curvature, rail_curvature, contact_lateral, kalker_abscissa, hertz_area.
         """
-        f = self._fields(u, gauge, inclination)
-        return ContactPoints(
-            delta_r=f[..., 0:2], gamma=f[..., 2:4], roll=f[..., 10], rise=f[..., 11],
-            wheel_curvature=f[..., 6:8], rail_curvature=f[..., 8:10], contact_lateral=f[..., 4:6],
-        )
+        d = self._lookup(self.detail, u, gauge, inclination)
+        return self.running(u, gauge, inclination)._replace(
+            contact_lateral=d[..., 0:2], wheel_curvature=d[..., 2:4], rail_curvature=d[..., 4:6])
 
     def two_point_offset(self, gauge=None, inclination=None) -> Float[Array, "... 2"]:
         """Lateral displacement (m) where two-point (flange) contact begins on gauge G.

@@ -35,7 +35,7 @@ from ..contact import (
     ConicalGeometry,
     CreepCoefficients,
     ProfileGeometry,
-    hertz_kalker_coefficients,
+    creep_coefficients,
     flange_force,
     flange_margin,
     linear_creep_forces,
@@ -238,13 +238,16 @@ class VehicleDynamics(eqx.Module):
         ud = yd_ws - V * tp.alignment_slope
         psi_rel = psi_ws - tp.alignment_slope  # yaw relative to the track: enters the lateral creepage
 
-        if self.contact == "profile":  # the contact functions at the local gauge, and their rates
-            contact, contact_rate = jax.jvp(self.profile, (u, tp.gauge), (ud, V * tp.gauge_slope))
+        if self.contact == "profile":  # the contact functions at the local gauge, and the rates
+            # of roll and rise (the only fields whose rates enter: their tangents alone are taken)
+            contact = self.profile.running(u, tp.gauge)
+            _, (roll_rate, rise_rate) = jax.jvp(self.profile.motion, (u, tp.gauge), (ud, V * tp.gauge_slope))
         else:
             contact, contact_rate = jax.jvp(ConicalGeometry.from_vehicle(v), (u,), (ud,))
+            roll_rate, rise_rate = contact_rate.roll, contact_rate.rise
         roll_total = contact.roll + tp.cross_level
         pose = pose.at[ws, ROLL].set(roll_total)
-        rate = rate.at[ws, ROLL].set(contact_rate.roll + V * tp.cross_level_rate)  # total wheelset roll rate
+        rate = rate.at[ws, ROLL].set(roll_rate + V * tp.cross_level_rate)  # total wheelset roll rate
 
         # suspension wrenches
         r_lo, r_up, kk, cc, preload = self._elements(offsets)
@@ -279,14 +282,14 @@ class VehicleDynamics(eqx.Module):
         q0 = v.static_wheel_load
         roll_moment = wrench[ws, ROLL] + r0 * (fl.left + fl.right)
         raw = _rail_spring_loads(
-            q0 / trk.reference_stiffness, tp.vertical + contact.rise - z_ws, V * tp.vertical_rate + contact_rate.rise - zd_ws,
+            q0 / trk.reference_stiffness, tp.vertical + contact.rise - z_ws, V * tp.vertical_rate + rise_rate - zd_ws,
             tp.stiffness, trk.damping, roll_moment, b,
         )
         width = 0.01 * q0
         normal = width * jax.nn.softplus(raw / width)
 
         # creep forces
-        roll_rate = contact_rate.roll + V * tp.cross_level_rate  # geometric roll and the rails' cross-level
+        roll_rate = roll_rate + V * tp.cross_level_rate  # geometric roll and the rails' cross-level
         gamma = contact.gamma
         tilt = gamma + _SIDE * roll_total[:, None]  # contact angle in the track frame
         # slip = wheel material velocity - rail velocity (the rail does not move): the lateral
@@ -300,9 +303,8 @@ class VehicleDynamics(eqx.Module):
         # the vertical track force N balances the normal force's vertical component: N / cos
         contact_normal = normal / jnp.cos(tilt)
         ratio = jnp.maximum(contact_normal / q0, 1e-9)
-        if self.contact == "profile":  # Hertz-Kalker at each contact's radius and curvatures
-            curvature = jnp.maximum(contact.wheel_curvature + contact.rail_curvature, 0.1)  # >0: Hertz
-            per_contact = hertz_kalker_coefficients(q0, r0 + contact.delta_r, curvature, v.youngs_modulus, v.poisson_ratio)
+        if self.contact == "profile":  # Hertz-Kalker at each contact's tabulated Hertz shape
+            per_contact = creep_coefficients(q0, contact.kalker_abscissa, contact.hertz_area, v.youngs_modulus, v.poisson_ratio)
             reference = CreepCoefficients(*(
                 f_hk if getattr(v, name) is None else f_fixed
                 for f_hk, f_fixed, name in zip(per_contact, self.creep_reference, ("f11", "f22", "f23", "f33"))
