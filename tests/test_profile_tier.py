@@ -97,3 +97,29 @@ def test_linearised_profile_tier_is_the_conical_tier_with_the_profiles_derivativ
     np.testing.assert_allclose(j_profile[3:5, 1:], j_conical[3:5, 1:], rtol=1e-5, atol=scale)
     np.testing.assert_allclose(j_profile[3:5, 0], j_conical[3:5, 0], rtol=0.04)
     assert lam > 0.2  # S1002 / 60E1 1:40 jumps near the centre: small-amplitude conicity 0.27 > lambda_eq(3 mm) 0.18
+
+
+def test_rail_inclination_along_the_track_selects_the_contact_geometry(wheelset):
+    """Track.inclination: 1:40 rails up to 10 m, vertical rails after (as in a turnout's switch or
+    crossing panel). The profile tier reads each position's own contact functions: the forces at
+    3 m equal those on an all-1:40 track, at 17 m those on an all-vertical track (each with its
+    own single-inclination table), and the two differ (the inclination acts on the dynamics)."""
+    import equinox as eqx
+
+    base = railjax.Track.straight(20.0, dx=1.0)
+    mixed = eqx.tree_at(lambda t: t.inclination, base, jnp.asarray(np.where(base.x < 10.0, 1 / 40, 0.0)), is_leaf=lambda v: v is None)
+    dyn = railjax.VehicleDynamics.build(wheelset, mixed, SPEED, contact="profile")
+    assert dyn.profile.inclinations == (0.0, 0.025)
+    y = jnp.array([3e-3, 0, 0, 0, 0, 0.0])
+    forces = {}
+    for x, slope in ((3.0, 1 / 40), (17.0, 0.0)):
+        t = (x - float(dyn.x0)) / SPEED
+        uniform = railjax.Track.straight(20.0, dx=1.0, inclination=slope)
+        alone = railjax.VehicleDynamics.build(wheelset, uniform, SPEED, contact="profile", profile=ProfileGeometry.default(slope))
+        got, want = dyn.evaluate(t, y)[0], alone.evaluate(t, y)[0]
+        np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=1e-9, atol=1e-9)
+        forces[slope] = float(dyn.evaluate(t, y)[1].lateral_force[0])
+    assert abs(forces[0.0] - forces[1 / 40]) > 0.05 * abs(forces[1 / 40])
+    # a given table must hold the track's inclinations
+    with pytest.raises(ValueError, match=r"rail inclination takes \(0.0, 0.025\), but the profile table holds \(0.025,\)"):
+        railjax.VehicleDynamics.build(wheelset, mixed, SPEED, contact="profile", profile=ProfileGeometry.default())

@@ -1,5 +1,6 @@
 """Track data: interpolation, Winkler support stiffness, the default turnout, CSV I/O, validation."""
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -131,3 +132,16 @@ def test_gauge_change_moves_both_rails_and_the_check_rail(turnout):
         np.asarray(wider.check_clearance_right)[has_check], np.asarray(turnout.check_clearance_right)[has_check] + dg / 2
     )
     np.testing.assert_array_equal(np.asarray(wider.check_clearance_left), np.asarray(turnout.check_clearance_left))
+
+
+def test_rail_inclination_round_trips_through_csv_and_is_validated(tmp_path):
+    base = Track.straight(20.0, dx=1.0, inclination=1 / 40)
+    incl = np.where(base.x < 10.0, 1 / 40, 0.0)  # vertical rails from 10 m on
+    track = eqx.tree_at(lambda t: t.inclination, base, jnp.asarray(incl))
+    path = tmp_path / "inclined.csv"
+    track.to_csv(path)
+    back = Track.from_csv(path)
+    np.testing.assert_allclose(back.inclination, incl, atol=1e-12)
+    assert Track.straight(20.0).inclination is None and Track.from_csv(tmp_path / "inclined.csv").at(15.0).inclination == 0.0
+    with pytest.raises(ValueError, match="'inclination' has a value 0.2; a rail inclination is a slope in 0..0.1"):
+        Track.straight(20.0, inclination=0.2)

@@ -2,7 +2,8 @@
 of the paper's random gauge deviation, so that the STS probability at 200 km/h equals the
 paper's 0.85. The paper's other numbers are then predictions, not fits.
 
-Usage: python experiments/kisilowski2021/calibrate.py [--n 512] [--seed 0] [--out calibration.json]
+Usage: python experiments/kisilowski2021/calibrate.py [--n 512] [--seed 1] [--contact conical|profile] [--out FILE]
+(--contact profile: the profile tier, written to experiments/profile_tier/results/calibration.json.)
 Bisection on std with common random numbers (the same key at every std), which makes the
 estimate monotone in std.
 """
@@ -29,8 +30,12 @@ def main():
     p.add_argument("--lo-mm", type=float, default=0.5)
     p.add_argument("--hi-mm", type=float, default=6.0)
     p.add_argument("--iterations", type=int, default=9)
-    p.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "calibration.json")
+    p.add_argument("--contact", choices=("conical", "profile"), default="conical")
+    p.add_argument("--out", type=Path, default=None)
     args = p.parse_args()
+    if args.out is None:
+        here = Path(__file__).resolve().parent
+        args.out = (here if args.contact == "conical" else here.parent / "profile_tier") / "results" / "calibration.json"
     vehicle, turnout = railjax.Vehicle.default(), railjax.Turnout.default()
     key = jax.random.key(args.seed)
     V = railjax.kmh_to_ms(SPEED_KMH)
@@ -38,7 +43,8 @@ def main():
 
     def p_sts(std_mm):
         gen = railjax.IndependentNormalGauge(std=std_mm / 1000.0)
-        r = railjax.monte_carlo(vehicle, turnout, V, args.n, key, generator=gen, progress=False)
+        r = railjax.monte_carlo(vehicle, turnout, V, args.n, key, generator=gen, progress=False, contact=args.contact,
+                                keep_traces=False)
         history.append({"std_mm": std_mm, "p_stable": float(r.p_stable[0]), "failures": int(r.failures[0])})
         print(history[-1], flush=True)
         return float(r.p_stable[0])
@@ -62,6 +68,7 @@ def main():
         "bracket_mm": [lo, hi],
         "n": args.n,
         "seed": args.seed,
+        "contact": args.contact,
         "history": history,
         "wall_s": time.perf_counter() - t0,
     }

@@ -6,10 +6,14 @@ Parts (--parts, comma-separated):
   * critical: the linear critical speed of the coach on the profile tier, linearised about the
     centred wheelset on ideal straight track of nominal gauge 1430-1445 mm, with its implicit
     gradient dV_crit/dG (a uniform change of the gauge; results/critical_vs_gauge.json, .png);
+  * nonlinear: the nonlinear critical speed on the profile tier (ramp and bisection, 1435 mm;
+    results/nonlinear_critical_speed.json);
   * sts: P_STS of the coach over the default turnout with the profile tier, where each
     realisation's gauge changes the contact geometry, at 200-400 km/h (results/sts/, the same
-    outputs as `railjax sts --contact profile`). The gauge-deviation std is the conical tier's
-    calibrated 2.19 mm, not recalibrated for this tier (stated in the README).
+    outputs as `railjax sts --contact profile`). The gauge-deviation std -- the one calibrated
+    quantity -- is this tier's own, `python experiments/kisilowski2021/calibrate.py --contact
+    profile` (results/calibration.json: P_STS(200 km/h) = 0.85); without that file, the conical
+    tier's calibrated value (said in the output).
 
 Usage: python experiments/profile_tier/run.py [--parts critical,sts] [--realisations 256]
 """
@@ -46,13 +50,19 @@ def critical(out: Path, gauges_mm):
         return linear_critical_speed(vehicle, speed_range=rng, contact="profile", track=track).speed
 
     grad = jax.grad(v_crit)
+    table = railjax.contact.ProfileGeometry.default()
+
+    def centre_conicity(gauge):  # (d/du) (r_l - r_r) / 2 at u = 0: what the linearisation sees
+        return jax.grad(lambda u: 0.5 * (table.running(u, gauge).delta_r[0] - table.running(u, gauge).delta_r[1]))(0.0)
+
     rows = []
     for g in gauges_mm:
         t0 = time.perf_counter()
         shift = jnp.asarray(g / 1000.0 - float(base.gauge[0]))
         res = linear_critical_speed(vehicle, speed_range=rng, contact="profile", track=base.with_gauge(base.gauge + shift))
         row = {"gauge_mm": g, "found": bool(res.found), "speed_kmh": float(res.speed) * 3.6 if bool(res.found) else None,
-               "frequency_hz": float(res.frequency) if bool(res.found) else None}
+               "frequency_hz": float(res.frequency) if bool(res.found) else None,
+               "centre_conicity": float(centre_conicity(g / 1000.0))}
         if bool(res.found):
             row["dV_dG_kmh_per_mm"] = float(grad(shift)) * 3.6 / 1000.0
         row["wall_s"] = time.perf_counter() - t0
@@ -70,14 +80,45 @@ def critical(out: Path, gauges_mm):
     ax.set_ylabel("linear critical speed [km/h]")
     ax.set_title("coach on S1002 / 60E1 1:40, linearised at the centre")
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax2 = ax.twinx()
+    ax2.plot([r["gauge_mm"] for r in rows], [r["centre_conicity"] for r in rows], "g--", lw=1, label="conicity at the centre (right)")
+    ax2.set_ylabel("d(r_l - r_r)/2du at u = 0 [-]")
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "critical_vs_gauge.png", dpi=120)
+
+
+def nonlinear(out: Path):
+    """Nonlinear critical speed of the coach on the profile tier (Vermeulen-Johnson saturation,
+    nominal 1435 mm gauge, tangent track): the ramp from 600 km/h down and bisection trials
+    started at 8 mm, as the conical tier's critical-speed study does."""
+    import railjax
+    from railjax.stability import nonlinear_critical_speed
+
+    vehicle = railjax.Vehicle.default("coach")
+    rows = {}
+    for method in ("ramp", "bisection"):
+        t0 = time.perf_counter()
+        r = nonlinear_critical_speed(vehicle, method=method, speed_range=(40.0, 600.0 / 3.6), contact="profile")
+        rows[method] = {"found": bool(r.found), "speed_kmh": float(r.speed) * 3.6 if bool(r.found) else None,
+                        "wall_s": time.perf_counter() - t0}
+        print(method, rows[method], flush=True)
+    (out / "nonlinear_critical_speed.json").write_text(json.dumps({"contact": "profile S1002 / 60E1 1:40, gauge 1435 mm",
+                                                                  "creep_law": "vermeulen_johnson", **rows}, indent=2))
 
 
 def sts(out: Path, n: int, speeds):
     cmd = [sys.executable, "-m", "railjax.cli", "sts", "--contact", "profile", "--speeds-kmh", *map(str, speeds),
            "--realisations", str(n), "--seed", "0", "--out", str(out / "sts"), "--quiet"]
+    calibration = out / "calibration.json"
+    if calibration.exists():
+        std_mm = json.loads(calibration.read_text())["std_mm"]
+        print(f"gauge-deviation std {std_mm:.3f} mm, calibrated on the profile tier ({calibration})", flush=True)
+        cmd += ["--gauge-std-mm", repr(std_mm)]
+    else:
+        print("no profile-tier calibration found: the conical tier's calibrated std", flush=True)
     print(" ".join(cmd), flush=True)
     subprocess.run(cmd, check=True)
 
@@ -87,7 +128,7 @@ def main():
     p.add_argument("--parts", default="critical,sts")
     p.add_argument("--realisations", type=int, default=256)
     p.add_argument("--speeds-kmh", type=float, nargs="+", default=[200.0, 250.0, 300.0, 350.0, 400.0])
-    p.add_argument("--gauges-mm", type=float, nargs="+", default=[1430.0, 1432.0, 1434.0, 1435.0, 1436.0, 1438.0, 1440.0, 1445.0])
+    p.add_argument("--gauges-mm", type=float, nargs="+", default=[1430.0 + 0.5 * k for k in range(31)])
     p.add_argument("--out", type=Path, default=HERE / "results")
     args = p.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
@@ -98,6 +139,8 @@ def main():
                        check=True)
     if "critical" in parts:
         critical(args.out, args.gauges_mm)
+    if "nonlinear" in parts:
+        nonlinear(args.out)
     if "sts" in parts:
         sts(args.out, args.realisations, args.speeds_kmh)
 

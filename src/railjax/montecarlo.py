@@ -375,7 +375,7 @@ def monte_carlo(
         raise ValueError(f"failure_policy = {failure_policy!r} is not allowed; choose one of {FAILURE_POLICIES}.")
     generator = IndependentNormalGauge() if generator is None else generator
     options = MC_SOLVER_OPTIONS if options is None else options
-    profile = resolve_profile(contact, profile)
+    profile = resolve_profile(contact, profile, turnout)
     n, batch_size = int(n), int(batch_size)
     check_vehicle_on_track(vehicle, turnout, option_names={"track": "turnout"})
     stride = max(1, (n_save - 1) // max(trace_points - 1, 1))

@@ -576,9 +576,15 @@ class ProfileGeometry(AbstractContactGeometry):
         )
 
     @staticmethod
-    def default(inclination: float = 1 / 40) -> "ProfileGeometry":
-        """S1002 on 60E1 at the given inclination, gauges 1.425-1.460 m, |u| <= 12 mm (cached)."""
-        return _default_geometry(float(inclination))
+    def default(inclination: float | tuple = 1 / 40) -> "ProfileGeometry":
+        """S1002 on 60E1 at the given inclination(s), gauges 1.425-1.460 m, |u| <= 12 mm (cached)."""
+        incl = tuple(sorted(float(i) for i in np.atleast_1d(inclination)))
+        return _default_geometry(incl if len(incl) > 1 else incl[0])
+
+    @property
+    def varies_with_inclination(self) -> bool:
+        """True where the table holds several inclinations (the track's inclination is read)."""
+        return len(self.inclinations) > 1
 
     # -- evaluation --------------------------------------------------------------------------
     def _weights(self, inclination):
@@ -682,5 +688,5 @@ class ProfileGeometry(AbstractContactGeometry):
 
 
 @functools.cache
-def _default_geometry(inclination: float) -> ProfileGeometry:
+def _default_geometry(inclination: float | tuple) -> ProfileGeometry:
     return ProfileGeometry.build(inclination=inclination)

@@ -143,6 +143,6 @@ def linear_critical_speed(vehicle: Vehicle, *, speed_range=(5.0, 200.0), n_grid:
         raise ValueError(f"n_grid = {n_grid!r} is not allowed; it must be an integer >= 2.")
     from ..vehicle._dynamics import resolve_profile
 
-    profile = resolve_profile(contact, profile)
+    profile = resolve_profile(contact, profile, track)
     fields = _critical(vehicle, jnp.asarray(lo), jnp.asarray(hi), n_grid, n_bisect, profile, track)  # lo, hi traced: one compile
     return LinearCriticalSpeed(**fields, speed_range=(lo, hi))

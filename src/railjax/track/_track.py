@@ -37,7 +37,9 @@ CSV_COLUMNS = (
     "stiffness_left_N_per_m",
     "stiffness_right_N_per_m",
 )
-CSV_OPTIONAL_COLUMNS = ("check_clearance_left_m", "check_clearance_right_m")
+CSV_OPTIONAL_COLUMNS = ("check_clearance_left_m", "check_clearance_right_m", "rail_inclination")
+MAX_INCLINATION = 0.1
+"""Largest rail inclination (slope, -) accepted; 1:40 = 0.025, 1:20 = 0.05, vertical = 0."""
 
 
 class TrackPoint(eqx.Module):
@@ -54,6 +56,7 @@ class TrackPoint(eqx.Module):
     cross_level_rate: Array  # rad/m, d(cross_level)/dx
     stiffness: Array  # (..., 2) N/m, left/right point stiffness
     check_clearance: Array  # (..., 2) m, left/right check-rail clearance
+    inclination: Array | None = None  # -, rail inclination slope (None: the contact tier's own)
 
 
 class Track(eqx.Module):
@@ -64,7 +67,12 @@ class Track(eqx.Module):
       * vertical_left / vertical_right (m, vertical rail irregularity, up positive);
       * stiffness_left / stiffness_right (N/m, vertical point stiffness under a wheel);
       * check_clearance_left / _right (m): largest lateral play to that side permitted by a
-        check rail (`NO_CHECK_RAIL` where there is none).
+        check rail (`NO_CHECK_RAIL` where there is none);
+      * inclination (optional, -): the running rails' inclination as a slope, both rails alike
+        (0.025 = 1:40, 0.05 = 1:20, 0 = vertical; turnouts are often laid with vertical rails in
+        the switch and crossing panels). Only the profile contact tier reads it (its contact
+        functions at the local inclination, linear between the tabulated ones); None: the
+        profile table's own inclination everywhere (1:40 by default).
     Scalars: damping (N s/m per rail, under a wheel); rail_half_distance (m).
     The reference stiffness for the static wheel deflection is the first sample of each rail.
     """
@@ -83,6 +91,7 @@ class Track(eqx.Module):
     dx: float = eqx.field(static=True)
     name: str = eqx.field(static=True, default="track")
     landmarks: tuple = eqx.field(static=True, default=())
+    inclination: Float[Array, "n"] | None = None
 
     def __check_init__(self):
         if not (isinstance(self.dx, (int, float)) and math.isfinite(self.dx) and self.dx > 0):
@@ -92,10 +101,10 @@ class Track(eqx.Module):
         n = None
         for field in (
             "gauge", "alignment", "vertical_left", "vertical_right", "stiffness_left",
-            "stiffness_right", "check_clearance_left", "check_clearance_right",
+            "stiffness_right", "check_clearance_left", "check_clearance_right", "inclination",
         ):
             value = getattr(self, field)
-            if not is_concrete(value):
+            if value is None or not is_concrete(value):
                 continue
             arr = np.asarray(value, dtype=float)
             if arr.ndim != 1 or arr.shape[0] < 4:
@@ -115,6 +124,10 @@ class Track(eqx.Module):
                 raise ValueError(f"track field {field!r} has a value {float(arr.min())!r} N/m; stiffness must be > 0.")
             if field.startswith("check") and arr.min() < 0:
                 raise ValueError(f"track field {field!r} has a value {float(arr.min())!r} m; clearance must be >= 0.")
+            if field == "inclination" and (arr.min() < 0 or arr.max() > MAX_INCLINATION):
+                bad = float(arr.min()) if arr.min() < 0 else float(arr.max())
+                raise ValueError(f"track field 'inclination' has a value {bad!r}; a rail inclination is a slope in "
+                                 f"0..{MAX_INCLINATION} (1:40 = 0.025, 1:20 = 0.05, vertical = 0).")
         for field, rule in (("damping", "nonnegative"), ("rail_half_distance", "positive")):
             if not is_concrete(getattr(self, field)):
                 continue
@@ -158,6 +171,7 @@ class Track(eqx.Module):
         kr, _, _ = f(self.stiffness_right)
         cl, _, _ = f(self.check_clearance_left)
         cr, _, _ = f(self.check_clearance_right)
+        inclination = None if self.inclination is None else f(self.inclination)[0]
         return TrackPoint(
             gauge=gauge,
             gauge_slope=gauge_slope,
@@ -170,6 +184,7 @@ class Track(eqx.Module):
             cross_level_rate=(dzl - dzr) / (2.0 * self.rail_half_distance),
             stiffness=jnp.stack([kl, kr], axis=-1),
             check_clearance=jnp.stack([cl, cr], axis=-1),
+            inclination=inclination,
         )
 
     @property
@@ -208,10 +223,12 @@ class Track(eqx.Module):
         stiffness: float | None = None,
         damping: float = 6.0e4,
         x_start: float = 0.0,
+        inclination: float | None = None,
     ) -> "Track":
         """Ideal tangent track of `length` m: constant gauge, no irregularity, uniform support.
 
-        stiffness defaults to the approach stiffness of `Turnout.default()` (N/m per rail).
+        stiffness defaults to the approach stiffness of `Turnout.default()` (N/m per rail);
+        inclination: the rails' inclination slope (None: the profile tier's own, 1:40).
         """
         if not (isinstance(length, (int, float)) and math.isfinite(length) and length > 3 * dx):
             raise ValueError(f"length = {length!r} m is not allowed; it must be finite and > 3 dx = {3 * dx} m.")
@@ -233,6 +250,7 @@ class Track(eqx.Module):
             x_start=float(x_start),
             dx=float(dx),
             name=f"straight {length:g} m",
+            inclination=None if inclination is None else jnp.asarray(float(inclination) * ones),
         )
 
     @classmethod
@@ -246,7 +264,8 @@ class Track(eqx.Module):
 
         Format: comment lines start with '#'; a header row names the columns; SI units:
         x_m, gauge_m, alignment_m, vertical_left_m, vertical_right_m, stiffness_left_N_per_m,
-        stiffness_right_N_per_m, and optionally check_clearance_left_m, check_clearance_right_m.
+        stiffness_right_N_per_m, and optionally check_clearance_left_m, check_clearance_right_m and
+        rail_inclination (a slope, -: 0.025 = 1:40, 0 = vertical; without it, the profile tier's own).
         x must increase strictly; the data are resampled linearly onto a uniform grid of spacing
         dx (default: the smallest spacing in the file).
         """
@@ -325,6 +344,7 @@ class Track(eqx.Module):
                 x_start=float(x[0]),
                 dx=float(dx),
                 name=name or path.stem,
+                inclination=resample("rail_inclination") if "rail_inclination" in col else None,
             )
         except ValueError as err:
             raise ValueError(f"{path}: {err}") from None
@@ -342,6 +362,8 @@ class Track(eqx.Module):
             "check_clearance_left_m": self.check_clearance_left,
             "check_clearance_right_m": self.check_clearance_right,
         }
+        if self.inclination is not None:
+            cols["rail_inclination"] = self.inclination
         arr = np.column_stack([np.asarray(v, dtype=float) for v in cols.values()])
         header = "# railjax track data, SI units (see railjax.Track.from_csv)\n" + ",".join(cols)
         np.savetxt(path, arr, delimiter=",", header=header, comments="", fmt="%.10g")
@@ -431,7 +453,11 @@ def default_turnout(spec: dict | None = None) -> Track:
     Sections: 50 m approach; switch panel 0-30 m (gauge widened up to 1448.5 mm, lateral kink at
     the toe, support 1.5-1.8x stiffer); closure panel 30-50 m; crossing panel 50-70 m (check rail
     limiting the play to the right to 3 mm, vertical dip of the right rail at the nose at 60.5 m,
-    support 2-3x stiffer, highest under the nose); 40 m exit.
+    support 2-3x stiffer, highest under the nose); 40 m exit. Rail inclination: not given
+    (None), i.e. the profile tier's 1:40 throughout -- the running rails of current high-speed
+    turnouts are inclined (on inclined baseplates, or with the 1:40 head profile machined into
+    vertical rails), and K&KA 2021 does not say otherwise; a turnout with vertical panels is a
+    `Track.from_csv` column (`rail_inclination`) or `eqx.tree_at` on `Track.inclination`.
     """
     p = dict(DEFAULT_TURNOUT if spec is None else spec)
     dx = p["dx"]

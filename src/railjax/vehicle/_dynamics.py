@@ -43,6 +43,7 @@ from ..contact import (
     saturate,
     wheelset_creepages,
 )
+from .._errors import is_concrete
 from ..params import Vehicle
 from ..track import Track
 from ._layout import ROLL, YAW, Y, Z, Layout, make_layout
@@ -103,7 +104,7 @@ class VehicleDynamics(eqx.Module):
             raise ValueError(f"creep_law = {creep_law!r} is not allowed; choose one of {CREEP_LAWS}.")
         if flange not in FLANGE_MODELS:
             raise ValueError(f"flange = {flange!r} is not allowed; choose one of {FLANGE_MODELS}.")
-        profile = resolve_profile(contact, profile)
+        profile = resolve_profile(contact, profile, track)
         if x0 is None:
             x0 = track.x_start + rear_overhang(vehicle)
         return cls(
@@ -211,9 +212,14 @@ class VehicleDynamics(eqx.Module):
         flange, begins, m: the profiles' two-point onset at the local gauge, or for the conical
         tier the flangeway clearance (G - S_w) / 2."""
         if self.contact == "profile":
-            return self.profile.two_point_offset(tp.gauge)
+            return self.profile.two_point_offset(tp.gauge, self._inclination(tp))
         gap = 0.5 * (tp.gauge - self.vehicle.flange_face_distance)
         return jnp.stack([gap, gap], axis=-1)
+
+    def _inclination(self, tp):
+        """The rail inclination the profile tables are read at: the track's where the table
+        holds several (`resolve_profile` checked they cover it), else the table's own (None)."""
+        return tp.inclination if self.profile.varies_with_inclination and tp.inclination is not None else None
 
     def evaluate(self, t, y) -> tuple[Float[Array, "dof2"], ContactState]:
         """dy/dt and the contact state at time t (s) and state y."""
@@ -240,8 +246,10 @@ class VehicleDynamics(eqx.Module):
 
         if self.contact == "profile":  # the contact functions at the local gauge, and the rates
             # of roll and rise (the only fields whose rates enter: their tangents alone are taken)
-            contact = self.profile.running(u, tp.gauge)
-            _, (roll_rate, rise_rate) = jax.jvp(self.profile.motion, (u, tp.gauge), (ud, V * tp.gauge_slope))
+            incl = self._inclination(tp)
+            contact = self.profile.running(u, tp.gauge, incl)
+            _, (roll_rate, rise_rate) = jax.jvp(lambda uu, gg: self.profile.motion(uu, gg, incl), (u, tp.gauge),
+                                                (ud, V * tp.gauge_slope))
         else:
             contact, contact_rate = jax.jvp(ConicalGeometry.from_vehicle(v), (u,), (ud,))
             roll_rate, rise_rate = contact_rate.roll, contact_rate.rise
@@ -352,10 +360,19 @@ class VehicleDynamics(eqx.Module):
         return self.evaluate(t, y)[0]
 
 
-def resolve_profile(contact: str, profile=None):
-    """The ProfileGeometry of contact="profile" (the default S1002 / 60E1 1:40 table when none is
+MAX_TABULATED_INCLINATIONS = 4
+"""Most distinct rail inclinations of a track for which the default profile tables are built."""
+
+
+def resolve_profile(contact: str, profile=None, track=None):
+    """The ProfileGeometry of contact="profile" (the default S1002 / 60E1 table when none is
     given), None for the conical tier; checked before any tracing. The one place every entry
-    point (simulate, monte_carlo, the critical speeds) resolves its contact tier."""
+    point (simulate, monte_carlo, the critical speeds) resolves its contact tier.
+
+    With a track whose rail inclination varies (`Track.inclination`), the default table is
+    built at each of its distinct inclinations (at most `MAX_TABULATED_INCLINATIONS`); a given
+    table must hold the track's inclinations (one inclination: exactly it; several: a range
+    that covers the track's, linear in between)."""
     if contact not in CONTACT_TIERS:
         raise ValueError(f"contact = {contact!r} is not allowed; choose one of {CONTACT_TIERS}.")
     if contact == "conical":
@@ -364,7 +381,32 @@ def resolve_profile(contact: str, profile=None):
         return None
     if profile is not None and not isinstance(profile, ProfileGeometry):
         raise TypeError(f"profile must be a railjax.contact.ProfileGeometry, got {type(profile).__name__}.")
-    return ProfileGeometry.default() if profile is None else profile
+    wanted = _track_inclinations(track)
+    if profile is None:
+        if wanted is not None and len(wanted) > MAX_TABULATED_INCLINATIONS:
+            raise ValueError(f"the track's rail inclination takes {len(wanted)} distinct values ({wanted[:6]}...); at "
+                             f"most {MAX_TABULATED_INCLINATIONS} are tabulated: give the panels' inclinations as steps "
+                             "(the track's interpolation makes the transitions).")
+        return ProfileGeometry.default() if wanted is None else ProfileGeometry.default(wanted)
+    if wanted is None and profile.varies_with_inclination and track is not None and is_concrete(track.gauge):
+        raise ValueError(f"the profile table holds the inclinations {profile.inclinations}, but the track gives none; "
+                         "set Track.inclination (a slope along x) or use a table of one inclination.")
+    if wanted is not None:
+        have = profile.inclinations
+        ok = (all(abs(w - have[0]) < 1e-9 for w in wanted) if len(have) == 1
+              else have[0] - 1e-9 <= wanted[0] and wanted[-1] <= have[-1] + 1e-9)
+        if not ok:
+            raise ValueError(f"the track's rail inclination takes {wanted}, but the profile table holds {have}; build it "
+                             f"with ProfileGeometry.build(inclination={wanted}).")
+    return profile
+
+
+def _track_inclinations(track) -> tuple | None:
+    """The distinct rail inclinations of a concrete track with an inclination field, else None."""
+    value = getattr(track, "inclination", None)
+    if value is None or not is_concrete(value):
+        return None
+    return tuple(float(v) for v in np.unique(np.round(np.asarray(value, dtype=float), 12)))
 
 
 def _rail_spring_loads(deflection0, rail_rise, rail_rise_rate, stiffness, damping, roll_moment, half_distance):
