@@ -46,6 +46,9 @@ def test_sts_writes_results_tables_and_figures(tmp_path, capsys):
         assert r["n"] == 6 and 0.0 <= r["ci_low"] <= r["p_stable"] <= r["ci_high"] <= 1.0
     assert data["railjax_version"] and data["vehicle"]["parameters"]["body_mass"] == 42400.0
     assert data["settings"]["generator"] == "IndependentNormalGauge"
+    # the default tier of `railjax sts` is the profile tier, with its own calibrated gauge std
+    assert data["settings"]["contact"] == "profile"
+    assert json.dumps(data).count("0.001445") >= 1
     table = (out / "table.md").read_text()
     assert "paper P(in Ω)" in table and "| 300 |" in table
     for k in (5, 8, 11, 14, 17):

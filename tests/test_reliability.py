@@ -69,8 +69,8 @@ def assert_user_error(code, stderr, *needles):
 
 
 # ------------------------------------------------------------------------------ the one real run
-STS = ["sts", "--layout", "wheelset", "--speeds-kmh", "300", "--realisations", "4", "--batch-size", "2", "--seed", "0",
-       "--no-figures"]
+STS = ["sts", "--layout", "wheelset", "--contact", "conical", "--speeds-kmh", "300", "--realisations", "4", "--batch-size", "2",
+       "--seed", "0", "--no-figures"]
 
 
 def run_driver(cases, tmp_path, timeout=600):

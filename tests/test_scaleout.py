@@ -152,7 +152,7 @@ def test_chunk_from_other_settings_is_refused(tmp_path):
         b.load(0, 0)
 
 
-STS_ARGS = ["sts", "--layout", "wheelset", "--speeds-kmh", "300", "--realisations", "24", "--batch-size", "2",
+STS_ARGS = ["sts", "--layout", "wheelset", "--contact", "conical", "--speeds-kmh", "300", "--realisations", "24", "--batch-size", "2",
             "--seed", "0", "--quiet", "--no-figures"]
 
 
@@ -194,7 +194,8 @@ def test_results_carry_their_provenance(tmp_path):
     import xarray as xr
 
     out = tmp_path / "run"
-    assert main(STS_ARGS[:6] + ["4", "--batch-size", "2", "--seed", "5", "--quiet", "--no-figures", "--out", str(out)]) == 0
+    assert main(STS_ARGS[:STS_ARGS.index("--realisations") + 1] + ["4", "--batch-size", "2", "--seed", "5", "--quiet", "--no-figures",
+                                                                  "--out", str(out)]) == 0
     ds = xr.open_dataset(out / "results.nc")  # readable without railjax
     prov = json.loads(ds.attrs["provenance_json"])
     assert ds.attrs["railjax_version"] == railjax.__version__ and ds.attrs["jax_version"] == jax.__version__

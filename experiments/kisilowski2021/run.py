@@ -3,7 +3,9 @@
 calibrated by calibrate.py to the paper's 0.85 at 200 km/h; every other number is a prediction).
 
 Usage: python experiments/kisilowski2021/run.py [--realisations 4096] [--seed 0] [--out DIR]
-Equivalent to `railjax sts --speeds-kmh 200 250 300 350 --realisations 4096 --seed 0 --out DIR`.
+Equivalent to `railjax sts --contact conical --speeds-kmh 200 250 300 350 --realisations 4096 --seed 0
+--out DIR` (the conical tier: its committed results; the profile tier's study is
+experiments/profile_tier/run.py).
 Writes results.json, table.md, table.csv and fig05...fig17 + sts_probability.png.
 """
 
@@ -23,7 +25,7 @@ def main():
     p.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
     p.add_argument("--quiet", action="store_true")
     args = p.parse_args()
-    argv = ["sts", "--speeds-kmh", "200", "250", "300", "350", "--realisations", str(args.realisations),
+    argv = ["sts", "--contact", "conical", "--speeds-kmh", "200", "250", "300", "350", "--realisations", str(args.realisations),
             "--seed", str(args.seed), "--out", str(args.out)] + (["--quiet"] if args.quiet else [])
     return railjax_main(argv)
 

@@ -118,7 +118,7 @@ def sts(out: Path, n: int, speeds):
         print(f"gauge-deviation std {std_mm:.3f} mm, calibrated on the profile tier ({calibration})", flush=True)
         cmd += ["--gauge-std-mm", repr(std_mm)]
     else:
-        print("no profile-tier calibration found: the conical tier's calibrated std", flush=True)
+        print("no profile-tier calibration file found: railjax sts's default std for the profile tier", flush=True)
     print(" ".join(cmd), flush=True)
     subprocess.run(cmd, check=True)
 

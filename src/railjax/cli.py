@@ -123,7 +123,8 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--out", type=Path, required=True,
                    help="run directory (created if missing; holds the checkpoint, rerunning resumes; one run at a time)")
     t.add_argument("--gauge-std-mm", type=_finite, default=None,
-                   help="std of the gauge deviation, mm (default: calibrated 0.85 at 200 km/h; only with --generator paper)")
+                   help="std of the gauge deviation, mm (default: calibrated to 0.85 at 200 km/h for the chosen --contact "
+                   "tier, 1.445 mm profile / 2.19 mm conical; only with --generator paper)")
     t.add_argument("--generator", choices=("paper", "ore-low", "ore-high"), default="paper",
                    help="gauge generator: paper = i.i.d. normal deviations; ore-low/ore-high = correlated ORE B176 spectra")
     t.add_argument("--failure-policy", choices=("unstable", "exclude"), default="unstable",
@@ -131,7 +132,7 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--layout", choices=LAYOUTS, default=None, help=layout_help)
     t.add_argument("--vehicle", type=Path, default=None, help="vehicle parameter TOML (default: built-in K&KA 2021 coach)")
     t.add_argument("--track", default="turnout", help="'turnout' or a CSV file of track data (e.g. a measured turnout)")
-    t.add_argument("--contact", choices=("conical", "profile"), default="conical", help="contact tier: conical (the vehicle's equivalent conicity, dead-band flange spring) or profile (S1002 on 60E1 1:40 at the local gauge: the gauge acts on the contact geometry)")
+    t.add_argument("--contact", choices=("conical", "profile"), default="profile", help="contact tier: profile (S1002 on 60E1 1:40 at the local gauge: each realisation's gauge acts on the contact geometry and on where two-point contact begins) or conical (the vehicle's equivalent conicity, dead-band flange spring: the gauge enters only the flangeway clearance)")
     t.add_argument("--no-figures", action="store_true", help="skip the figures")
     t.add_argument("--no-traces", action="store_true",
                    help="keep only the per-realisation minima and status (no margin / displacement traces: no pointwise "
@@ -481,11 +482,12 @@ def cmd_sts(args) -> int:
     from ._units import kmh_to_ms
     from .report import write_sts_outputs
     from .simulate import check_vehicle_on_track
-    from .track import CALIBRATED_GAUGE_STD, CorrelatedGauge, IndependentNormalGauge
+    from .track import CALIBRATED_GAUGE_STD, CALIBRATED_GAUGE_STD_PROFILE, CorrelatedGauge, IndependentNormalGauge
 
     _speeds_kmh("--speeds-kmh", args.speeds_kmh)
     if args.generator == "paper":
-        std = CALIBRATED_GAUGE_STD if args.gauge_std_mm is None else args.gauge_std_mm / 1000.0
+        calibrated = CALIBRATED_GAUGE_STD_PROFILE if args.contact == "profile" else CALIBRATED_GAUGE_STD
+        std = calibrated if args.gauge_std_mm is None else args.gauge_std_mm / 1000.0
         generator = IndependentNormalGauge(std=std)
     else:
         generator = CorrelatedGauge.ore_b176(args.generator.split("-")[1])

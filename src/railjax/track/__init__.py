@@ -8,6 +8,6 @@ from ._track import CSV_COLUMNS as CSV_COLUMNS, DEFAULT_TURNOUT as DEFAULT_TURNO
 from ._track import NO_CHECK_RAIL as NO_CHECK_RAIL, NOMINAL_GAUGE as NOMINAL_GAUGE
 from ._track import Track as Track, TrackPoint as TrackPoint, Turnout as Turnout
 from ._track import default_turnout as default_turnout
-from ._gauge import CALIBRATED_GAUGE_STD as CALIBRATED_GAUGE_STD, AbstractGaugeGenerator as AbstractGaugeGenerator
+from ._gauge import CALIBRATED_GAUGE_STD as CALIBRATED_GAUGE_STD, CALIBRATED_GAUGE_STD_PROFILE as CALIBRATED_GAUGE_STD_PROFILE, AbstractGaugeGenerator as AbstractGaugeGenerator
 from ._gauge import CorrelatedGauge as CorrelatedGauge, IndependentNormalGauge as IndependentNormalGauge
 from ._gauge import ORE_B176 as ORE_B176, ore_b176_gauge_psd as ore_b176_gauge_psd

@@ -70,6 +70,14 @@ turnout (conical tier) equals the 0.85 that K&KA 2021 report at 200 km/h
 physics corrections of issue 10). The paper's 0.85 comes from its pointwise estimator, so this
 sets one estimator of ours to the other's published value: a calibration, not a comparison."""
 
+CALIBRATED_GAUGE_STD_PROFILE = 1.445e-3
+"""The same calibration on the profile contact tier (S1002 / 60E1 1:40, where each realisation's
+gauge changes the contact geometry): P_STS(200 km/h) = 0.85 for the default coach over the
+default turnout (`python experiments/kisilowski2021/calibrate.py --contact profile --n 256
+--lo-mm 1 --hi-mm 4 --iterations 6`: 1.445 mm, bracket 1.422-1.469 mm, n = 256, seed 1;
+experiments/profile_tier/results/calibration.json). The default of `railjax sts`, whose default
+tier is the profile tier."""
+
 
 class IndependentNormalGauge(AbstractGaugeGenerator):
     """The paper's generator: i.i.d. N(0, std^2) deviations at nodes `spacing` m apart.
