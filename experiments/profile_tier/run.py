@@ -99,11 +99,20 @@ def nonlinear(out: Path):
 
     vehicle = railjax.Vehicle.default("coach")
     rows = {}
-    for method in ("ramp", "bisection"):
+    # the ramp from 600 km/h is a 126 s run: the profiles' flange contact needs more steps than
+    # the default limit (a run that stops is recorded, not raised)
+    options = railjax.SolverOptions(max_steps=2_000_000)
+    for method in ("bisection", "ramp"):
         t0 = time.perf_counter()
-        r = nonlinear_critical_speed(vehicle, method=method, speed_range=(40.0, 600.0 / 3.6), contact="profile")
-        rows[method] = {"found": bool(r.found), "speed_kmh": float(r.speed) * 3.6 if bool(r.found) else None,
-                        "wall_s": time.perf_counter() - t0}
+        try:
+            r = nonlinear_critical_speed(vehicle, method=method, speed_range=(40.0, 600.0 / 3.6), contact="profile",
+                                         options=options)
+            rows[method] = {"found": bool(r.found), "speed_kmh": float(r.speed) * 3.6 if bool(r.found) else None,
+                            "resolution_kmh": float(r.resolution) * 3.6 if bool(r.found) else None,
+                            "reason": None if bool(r.found) else r.message}
+        except RuntimeError as err:
+            rows[method] = {"found": False, "speed_kmh": None, "reason": str(err)}
+        rows[method]["wall_s"] = time.perf_counter() - t0
         print(method, rows[method], flush=True)
     (out / "nonlinear_critical_speed.json").write_text(json.dumps({"contact": "profile S1002 / 60E1 1:40, gauge 1435 mm",
                                                                   "creep_law": "vermeulen_johnson", **rows}, indent=2))
