@@ -652,6 +652,9 @@ def main(argv=None) -> int:
         return 0
     commands = {"simulate": cmd_simulate, "sts": cmd_sts, "report": cmd_report, "critical-speed": cmd_critical_speed, "tune": cmd_tune,
                 "conicity": run_conicity, "sensitivity": cmd_sensitivity}
+    from . import _interrupt
+
+    _interrupt.install()  # a Ctrl-C during an XLA compile is not lost (railjax._interrupt)
     try:
         return commands[args.command](args)
     except KeyboardInterrupt:

@@ -28,6 +28,7 @@ from .simulate import STATUS_MESSAGES, STATUS_OK, SolverOptions, check_vehicle_o
 from . import distributed
 from .track import AbstractGaugeGenerator, IndependentNormalGauge, Track
 from .vehicle import VehicleDynamics, rear_overhang, wheelset_x_offsets
+from . import _interrupt
 from .vehicle._dynamics import resolve_profile
 from ._checkpoint import fingerprint
 
@@ -468,6 +469,7 @@ def _run(vehicle, turnout, generator, key, speeds_arr, n, batch_size, n_save, st
                 store.save(si, ci, out)
             computed[(si, ci)] = out
             bar.update(keep)
+            _interrupt.check()  # a Ctrl-C that native code swallowed takes effect here, the chunk saved
             if not compiled:  # the rate and the time left from here on, without the compilation
                 compiled = True
                 if not bar.disable:
