@@ -17,29 +17,10 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _bench import machine, write_json  # noqa: E402
-from profile_rhs import FIELDS, setup  # noqa: E402
+from profile_rhs import rhs_loop, setup  # noqa: E402
 
-import equinox as eqx  # noqa: E402
 import jax  # noqa: E402
 
-from railjax.vehicle import VehicleDynamics  # noqa: E402
-
-
-def compiled_loop(dyn0, fields, n_evals):
-    batch = fields[0].shape[0]
-    y0 = 1e-4 * jax.random.normal(jax.random.key(1), (batch, 2 * dyn0.n_dof))
-
-    def many(fields, y):
-        def body(c, _):
-            t, y = c
-            dy = jax.vmap(lambda g, yy: eqx.tree_at(lambda d: FIELDS(d.track), dyn0, g)(t, yy))(fields, y)
-            return (t + 1e-3, y + 1e-9 * dy), None
-
-        return jax.lax.scan(body, (0.2, y), None, length=n_evals)[0][1]
-
-    f = jax.jit(many)
-    jax.block_until_ready(f(fields, y0))
-    return lambda: jax.block_until_ready(f(fields, y0))
 
 
 def main():
@@ -51,8 +32,11 @@ def main():
     p.add_argument("--json", default=None)
     args = p.parse_args()
     vehicle, turnout, V, fields, _ = setup(args.batch, args.speed_kmh)
-    runs = {c: compiled_loop(VehicleDynamics.build(vehicle, turnout, V, contact=c), fields, args.evals)
-            for c in ("conical", "profile")}
+    runs = {}
+    for c in ("conical", "profile"):  # compile both first
+        many, margs = rhs_loop(vehicle, turnout, V, fields, args.evals, contact=c)
+        jax.block_until_ready(many(*margs))
+        runs[c] = lambda many=many, margs=margs: jax.block_until_ready(many(*margs))
     best = {c: float("inf") for c in runs}
     for _ in range(args.rounds):
         for c, run in runs.items():
