@@ -632,12 +632,13 @@ class ProfileGeometry(AbstractContactGeometry):
         f = self._lookup(self.motion_table, u, gauge, inclination)
         return f[..., 0], f[..., 1]
 
-    def running(self, u, gauge=None, inclination=None) -> ContactPoints:
+    def running(self, u, gauge=None, inclination=None, motion=None) -> ContactPoints:
         """What the equations of motion need at lateral displacement u (m) on gauge G (m):
         delta_r, gamma, roll, rise and each contact's Hertz shape (kalker_abscissa,
-        hertz_area); the detail fields (curvatures, contact positions) are None."""
+        hertz_area); the detail fields (curvatures, contact positions) are None. `motion`:
+        (roll, rise) already looked up (`motion`, e.g. as the primal of its jvp), not again."""
         f = self._lookup(self.coefficients, u, gauge, inclination)
-        roll, rise = self.motion(u, gauge, inclination)
+        roll, rise = self.motion(u, gauge, inclination) if motion is None else motion
         return ContactPoints(
             delta_r=f[..., 0:2], gamma=f[..., 2:4], roll=roll, rise=rise,
             wheel_curvature=None, rail_curvature=None, contact_lateral=None,

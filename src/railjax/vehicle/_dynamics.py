@@ -247,9 +247,9 @@ class VehicleDynamics(eqx.Module):
         if self.contact == "profile":  # the contact functions at the local gauge, and the rates
             # of roll and rise (the only fields whose rates enter: their tangents alone are taken)
             incl = self._inclination(tp)
-            contact = self.profile.running(u, tp.gauge, incl)
-            _, (roll_rate, rise_rate) = jax.jvp(lambda uu, gg: self.profile.motion(uu, gg, incl), (u, tp.gauge),
-                                                (ud, V * tp.gauge_slope))
+            motion, (roll_rate, rise_rate) = jax.jvp(lambda uu, gg: self.profile.motion(uu, gg, incl), (u, tp.gauge),
+                                                     (ud, V * tp.gauge_slope))
+            contact = self.profile.running(u, tp.gauge, incl, motion=motion)
         else:
             contact, contact_rate = jax.jvp(ConicalGeometry.from_vehicle(v), (u,), (ud,))
             roll_rate, rise_rate = contact_rate.roll, contact_rate.rise
