@@ -80,6 +80,9 @@ def _parser() -> argparse.ArgumentParser:
         prog="railjax",
         description="Differentiable railway-vehicle dynamics on JAX (K&KA 2021 coach over a turnout). "
         "Input and output in km/h and mm; every error is one line 'railjax: ...' (--debug: traceback).",
+        epilog="Compiled kernels are kept in JAX's persistent compilation cache, $XDG_CACHE_HOME/railjax/jax or "
+        "~/.cache/railjax/jax, so a repeated run skips most of its compilation; JAX_COMPILATION_CACHE_DIR chooses "
+        "another directory, RAILJAX_COMPILATION_CACHE=off turns it off.",
     )
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     common = _common()
@@ -652,8 +655,9 @@ def main(argv=None) -> int:
         return 0
     commands = {"simulate": cmd_simulate, "sts": cmd_sts, "report": cmd_report, "critical-speed": cmd_critical_speed, "tune": cmd_tune,
                 "conicity": run_conicity, "sensitivity": cmd_sensitivity}
-    from . import _interrupt
+    from . import _cacheable, _interrupt
 
+    _cacheable.use_persistent_cache()  # compiled kernels are kept for the next run (railjax._cacheable)
     _interrupt.install()  # a Ctrl-C during an XLA compile is not lost (railjax._interrupt)
     try:
         return commands[args.command](args)

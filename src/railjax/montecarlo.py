@@ -376,6 +376,9 @@ def monte_carlo(
         raise ValueError(f"failure_policy = {failure_policy!r} is not allowed; choose one of {FAILURE_POLICIES}.")
     generator = IndependentNormalGauge() if generator is None else generator
     options = MC_SOLVER_OPTIONS if options is None else options
+    if not isinstance(options, SolverOptions):
+        raise TypeError(f"options must be a railjax.SolverOptions, got {type(options).__name__}.")
+    options.check()
     profile = resolve_profile(contact, profile, turnout)
     n, batch_size = int(n), int(batch_size)
     check_vehicle_on_track(vehicle, turnout, option_names={"track": "turnout"})

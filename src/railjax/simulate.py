@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
+from ._cacheable import deferred_checks_as_nan
 from ._errors import check_speed, is_concrete
 from .params import Vehicle
 from .track import Track
@@ -94,6 +95,24 @@ class SolverOptions(NamedTuple):
     dtmax: float = 5e-3
     max_steps: int = 200_000
     fixed_step: float | None = None  # s: constant step without error control when given
+
+    def check(self, name: str = "options") -> "SolverOptions":
+        """Reject impossible settings before any tracing (concrete values only): rtol, atol, dt0,
+        dtmax and fixed_step must be finite and > 0 (fixed_step may be None), max_steps an integer
+        >= 1. Raises ValueError naming the field, its value and what is allowed; returns self."""
+        for field in ("rtol", "atol", "dt0", "dtmax", "fixed_step"):
+            value = getattr(self, field)
+            if value is None and field in ("dtmax", "fixed_step"):
+                continue
+            if not is_concrete(value):
+                continue
+            v = float(np.asarray(value))
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name}.{field} = {v!r} is not allowed; it must be finite and > 0"
+                                 + (" (s)." if field in ("dt0", "dtmax", "fixed_step") else "."))
+        if not (isinstance(self.max_steps, (int, np.integer)) and not isinstance(self.max_steps, bool) and self.max_steps >= 1):
+            raise ValueError(f"{name}.max_steps = {self.max_steps!r} is not allowed; it must be an integer >= 1.")
+        return self
 
 
 def check_vehicle_on_track(vehicle: Vehicle, track: Track, *, initial_lateral=0.0, option_names: dict | None = None) -> None:
@@ -219,6 +238,9 @@ def simulate(
                 f"deceleration = {float(np.asarray(deceleration))!r} m/s^2 over duration = {float(np.asarray(duration))!r} s "
                 f"ends at {end_speed:.3g} m/s; the speed must stay > 0."
             )
+    if not isinstance(options, SolverOptions):
+        raise TypeError(f"options must be a railjax.SolverOptions, got {type(options).__name__}.")
+    options.check()
     dynamics = VehicleDynamics.build(vehicle, track, speed, creep_law=creep_law, flange=flange, deceleration=deceleration,
                                      contact=contact, profile=profile)
     if y0 is None:
@@ -243,19 +265,20 @@ def solve(dynamics: VehicleDynamics, y0, duration, n_save: int, options: SolverO
         dt0 = options.fixed_step
     if saveat is None:  # (a caller's own diffrax.SaveAt, e.g. several grids, replaces ts and save_fn)
         saveat = diffrax.SaveAt(ts=ts) if save_fn is None else diffrax.SaveAt(ts=ts, fn=save_fn)
-    return diffrax.diffeqsolve(
-        diffrax.ODETerm(dynamics),
-        options.solver,
-        t0=0.0,
-        t1=duration,
-        dt0=dt0,
-        y0=y0,
-        saveat=saveat,
-        stepsize_controller=controller,
-        max_steps=options.max_steps,
-        adjoint=adjoint,
-        throw=False,
-    )
+    with deferred_checks_as_nan():  # no host callbacks: the program can be cached (railjax._cacheable)
+        return diffrax.diffeqsolve(
+            diffrax.ODETerm(dynamics),
+            options.solver,
+            t0=0.0,
+            t1=duration,
+            dt0=dt0,
+            y0=y0,
+            saveat=saveat,
+            stepsize_controller=controller,
+            max_steps=options.max_steps,
+            adjoint=adjoint,
+            throw=False,
+        )
 
 
 def status_code(result, finite):
