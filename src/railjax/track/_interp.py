@@ -20,14 +20,49 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
+from jax import lax
 from jaxtyping import Array, Float
+
+
+# The Hermite basis functions on [0, 1] as polynomial coefficients of (1, t, t^2, ..., t^5), one
+# column each, evaluated together by Horner's rule (a few array operations for all of them):
+_CUBIC = (  # weights of (p1, m1, p2, m2) in f, df/dt, d2f/dt2
+    ((1, 0, -3, 2), (0, 1, -2, 1), (0, 0, 3, -2), (0, 0, -1, 1)),
+    ((0, -6, 6), (1, -4, 3), (0, 6, -6), (0, -2, 3)),
+    ((-6, 12), (-4, 6), (6, -12), (-2, 6)),
+)
+_QUINTIC = (  # weights of (p1, p2, m1, m2, c1, c2) in f; of (p1 - p2, m1, m2, c1, c2) in df/dt, d2f/dt2
+    ((1, 0, 0, -10, 15, -6), (0, 0, 0, 10, -15, 6), (0, 1, 0, -6, 8, -3), (0, 0, 0, -4, 7, -3),
+     (0, 0, 0.5, -1.5, 1.5, -0.5), (0, 0, 0, 0.5, -1, 0.5)),
+    ((0, 0, -30, 60, -30), (1, 0, -18, 32, -15), (0, 0, -12, 28, -15), (0, 1, -4.5, 6, -2.5), (0, 0, 1.5, -4, 2.5)),
+    ((0, -60, 180, -120), (0, -36, 96, -60), (0, -24, 84, -60), (1, -9, 18, -10), (0, 3, -12, 10)),
+)
+
+
+def _basis_table():
+    columns, index = [], []
+    for family in (_CUBIC, _QUINTIC):
+        rows = []
+        for derivative in family:
+            rows.append(tuple(range(len(columns), len(columns) + len(derivative))))
+            columns.extend(derivative)
+        index.append(tuple(rows))
+    table = np.zeros((6, len(columns)))
+    for k, c in enumerate(columns):
+        table[: len(c), k] = c
+    return table, index[0], index[1]
+
+
+_BASIS, _CUBIC_INDEX, _QUINTIC_INDEX = _basis_table()
 
 
 class Stencil(NamedTuple):
     """Where query points x fall on a uniform grid of n samples: s = (x - x_start) / dx, the
     interval index i with t = s - i in [0, 1], and the rows (i - 1, i, i + 1, i + 2) of its
     four-sample stencil, clamped to the data (the first / last sample repeated beyond it).
-    One stencil serves every field sampled on the grid (`Track.at` looks up eight)."""
+    One stencil serves every field sampled on the grid (`Track.at` looks up eight).
+    `basis` (x.shape + (29,)): every Hermite basis function at t (`_CUBIC`, `_QUINTIC`)."""
 
     s: Array
     inside: Array
@@ -35,8 +70,7 @@ class Stencil(NamedTuple):
     rows: tuple
     n: int
     dx: float
-    cubic: tuple  # the cubic Hermite basis at t: weights of (p1, m1, p2, m2) in f, df/dt, d2f/dt2
-    quintic: tuple  # the quintic's: weights of (p1 - p2, m1, m2, c1, c2) in df, d2f and of all six in f
+    basis: Array
 
 
 def stencil(n: int, x_start, dx, x) -> Stencil:
@@ -46,58 +80,65 @@ def stencil(n: int, x_start, dx, x) -> Stencil:
     i = jnp.floor(s_c).astype(jnp.int32)
     rows = (jnp.maximum(i - 1, 0), i, jnp.minimum(i + 1, n - 1), jnp.minimum(i + 2, n - 1))
     t = s_c - i
-    t2 = t * t
-    t3 = t2 * t
-    t4 = t3 * t
-    t5 = t4 * t
-    cubic = (
-        (2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t, -2 * t3 + 3 * t2, t3 - t2),
-        (6 * t2 - 6 * t, 3 * t2 - 4 * t + 1, -6 * t2 + 6 * t, 3 * t2 - 2 * t),
-        (12 * t - 6, 6 * t - 4, -12 * t + 6, 6 * t - 2),
-    )
-    # quintic basis: value at 0 / 1, slope at 0 / 1, second derivative at 0 / 1
-    quintic = (
-        (1 - 10 * t3 + 15 * t4 - 6 * t5, 10 * t3 - 15 * t4 + 6 * t5, t - 6 * t3 + 8 * t4 - 3 * t5,
-         -4 * t3 + 7 * t4 - 3 * t5, 0.5 * t2 - 1.5 * t3 + 1.5 * t4 - 0.5 * t5, 0.5 * t3 - t4 + 0.5 * t5),
-        (-30 * t2 + 60 * t3 - 30 * t4, 1 - 18 * t2 + 32 * t3 - 15 * t4, -12 * t2 + 28 * t3 - 15 * t4,
-         t - 4.5 * t2 + 6 * t3 - 2.5 * t4, 1.5 * t2 - 4 * t3 + 2.5 * t4),
-        (-60 * t + 180 * t2 - 120 * t3, -36 * t + 96 * t2 - 60 * t3, -24 * t + 84 * t2 - 60 * t3,
-         1 - 9 * t + 18 * t2 - 10 * t3, 3 * t - 12 * t2 + 10 * t3),
-    )
-    return Stencil(s, inside, t, rows, n, dx, cubic, quintic)
+    tc = t[..., None]
+    basis = jnp.asarray(_BASIS[5], dtype=t.dtype)
+    for power in range(4, -1, -1):  # Horner: ((c5 t + c4) t + ...) t + c0, every column at once
+        basis = basis * tc + _BASIS[power]
+    return Stencil(s, inside, t, rows, n, dx, basis)
 
 
 def _points(values, st: Stencil):
-    return tuple(values.at[r].get(mode="promise_in_bounds") for r in st.rows)  # rows are clamped
+    """The stencil's four samples p0..p3 of stacked fields (n, F), each x.shape + (F,)."""
+    rows = jnp.stack(st.rows)  # one gather of the four rows of every column
+    p = values.at[rows].get(mode="promise_in_bounds")  # rows are clamped
+    return p[0], p[1], p[2], p[3]
 
 
-def _dot(weights, points):
-    out = weights[0] * points[0]
-    for w, p in zip(weights[1:], points[1:]):
-        out = out + w * p
+def _dot(st: Stencil, columns, points):
+    """sum_k basis_k(t) * point_k over the basis functions `columns` of the stencil's table."""
+    w = [lax.slice_in_dim(st.basis, k, k + 1, axis=-1) for k in columns]  # x.shape + (1,): one op each
+    out = w[0] * points[0]
+    for wk, p in zip(w[1:], points[1:]):
+        out = out + wk * p
     return out
 
 
 def _outside(values, st: Stencil, f, df, d2f):
-    f = jnp.where(st.s < 0.0, values[0], jnp.where(st.s > st.n - 1, values[-1], f))
-    return f, jnp.where(st.inside, df / st.dx, 0.0), jnp.where(st.inside, d2f / st.dx**2, 0.0)
+    s, inside = st.s[..., None], st.inside[..., None]
+    f = jnp.where(s < 0.0, values[0], jnp.where(s > st.n - 1, values[-1], f))
+    return f, jnp.where(inside, df / st.dx, 0.0), jnp.where(inside, d2f / st.dx**2, 0.0)
 
 
-def cubic_at(values: Float[Array, "n"], st: Stencil) -> tuple[Array, Array, Array]:
-    """`hermite_uniform` on a precomputed `stencil`."""
+def _columns(interpolate):
+    """Let `interpolate` (written for stacked fields (n, F)) take a single field (n,) too."""
+
+    def wrapped(values, st):
+        if values.ndim == 2:
+            return interpolate(values, st)
+        return tuple(r[..., 0] for r in interpolate(values[:, None], st))
+
+    wrapped.__doc__ = interpolate.__doc__
+    return wrapped
+
+
+@_columns
+def cubic_at(values: Float[Array, "n *fields"], st: Stencil) -> tuple[Array, Array, Array]:
+    """`hermite_uniform` on a precomputed `stencil`; values (n,) or several fields stacked as
+    columns (n, F), each interpolated alike: results with x.shape (+ (F,))."""
     p0, p1, p2, p3 = _points(values, st)
     nodes = (p1, 0.5 * (p2 - p0), p2, 0.5 * (p3 - p1))  # values and slopes m at both ends
-    f, df, d2f = (_dot(w, nodes) for w in st.cubic)
+    f, df, d2f = (_dot(st, columns, nodes) for columns in _CUBIC_INDEX)
     return _outside(values, st, f, df, d2f)
 
 
-def quintic_at(values: Float[Array, "n"], st: Stencil) -> tuple[Array, Array, Array]:
-    """`hermite_uniform_c2` on a precomputed `stencil`."""
+@_columns
+def quintic_at(values: Float[Array, "n *fields"], st: Stencil) -> tuple[Array, Array, Array]:
+    """`hermite_uniform_c2` on a precomputed `stencil` (values as for `cubic_at`)."""
     p0, p1, p2, p3 = _points(values, st)
     m1, m2 = 0.5 * (p2 - p0), 0.5 * (p3 - p1)
     c1, c2 = p2 - 2.0 * p1 + p0, p3 - 2.0 * p2 + p1
-    f = _dot(st.quintic[0], (p1, p2, m1, m2, c1, c2))
-    df, d2f = (_dot(w, (p1 - p2, m1, m2, c1, c2)) for w in st.quintic[1:])
+    f = _dot(st, _QUINTIC_INDEX[0], (p1, p2, m1, m2, c1, c2))
+    df, d2f = (_dot(st, columns, (p1 - p2, m1, m2, c1, c2)) for columns in _QUINTIC_INDEX[1:])
     return _outside(values, st, f, df, d2f)
 
 

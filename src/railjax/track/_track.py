@@ -156,22 +156,19 @@ class Track(eqx.Module):
 
     def at(self, x) -> TrackPoint:
         """Every track quantity at positions x (m): C1 cubic interpolation, the alignment C2 quintic
-        (its curvature enters the yaw creepage; `railjax.track._interp`)."""
+        (its curvature enters the yaw creepage; `railjax.track._interp`). The cubic fields are
+        looked up together, as the columns of one stacked table (one gather of the stencil's
+        rows for all of them: a few array operations to trace and run instead of one set per field)."""
 
         st = stencil(self.n_samples, self.x_start, self.dx, x)  # one stencil for all fields
-
-        def f(values):
-            return cubic_at(values, st)
-
-        gauge, gauge_slope, _ = f(self.gauge)
-        y, dy, d2y = quintic_at(self.alignment, st)  # its curvature enters the EOM
-        zl, dzl, _ = f(self.vertical_left)
-        zr, dzr, _ = f(self.vertical_right)
-        kl, _, _ = f(self.stiffness_left)
-        kr, _, _ = f(self.stiffness_right)
-        cl, _, _ = f(self.check_clearance_left)
-        cr, _, _ = f(self.check_clearance_right)
-        inclination = None if self.inclination is None else f(self.inclination)[0]
+        columns = [self.gauge, self.vertical_left, self.vertical_right, self.stiffness_left, self.stiffness_right,
+                   self.check_clearance_left, self.check_clearance_right]
+        if self.inclination is not None:
+            columns.append(self.inclination)
+        f, df, _ = cubic_at(jnp.stack(columns, axis=-1), st)
+        gauge, zl, zr, kl, kr, cl, cr = (f[..., k] for k in range(7))
+        gauge_slope, dzl, dzr = df[..., 0], df[..., 1], df[..., 2]
+        y, dy, d2y = (a[..., 0] for a in quintic_at(self.alignment[:, None], st))  # its curvature enters the EOM
         return TrackPoint(
             gauge=gauge,
             gauge_slope=gauge_slope,
@@ -182,9 +179,9 @@ class Track(eqx.Module):
             vertical_rate=0.5 * (dzl + dzr),
             cross_level=(zl - zr) / (2.0 * self.rail_half_distance),
             cross_level_rate=(dzl - dzr) / (2.0 * self.rail_half_distance),
-            stiffness=jnp.stack([kl, kr], axis=-1),
-            check_clearance=jnp.stack([cl, cr], axis=-1),
-            inclination=inclination,
+            stiffness=f[..., 3:5],
+            check_clearance=f[..., 5:7],
+            inclination=None if self.inclination is None else f[..., 7],
         )
 
     @property
