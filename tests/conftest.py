@@ -19,6 +19,9 @@ _CACHE = Path(os.environ.get("RAILJAX_TEST_CACHE") or _USER_CACHE)
 jax.config.update("jax_compilation_cache_dir", str(_CACHE))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+# the CLI and worker subprocesses the tests start use the same cache (the CLI keeps to a
+# JAX_COMPILATION_CACHE_DIR it is given, railjax._cacheable.use_persistent_cache)
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(_CACHE))
 
 
 @pytest.fixture(scope="session")

@@ -286,3 +286,21 @@ def test_centred_spin_force_follows_the_tread_contact_angle_not_the_conicity(str
     np.testing.assert_allclose(forces[0], [expected, -expected], rtol=1e-9)
     tau = expected / (0.35 * float(v.static_wheel_load))
     assert tau < 0.07  # Vermeulen-Johnson factor 1 - tau/3 + tau^2/27 > 0.977 at the centre
+
+
+def test_landmark_times_are_when_each_wheelset_reaches_each_landmark(coach, turnout):
+    # SolverOptions(landmark_steps=True) steps onto these: x0 + x_w + V t - a t^2 / 2 = x_L,
+    # checked through the dynamics' own position_at, with and without deceleration
+    from railjax.simulate import landmark_times
+    from railjax.vehicle import VehicleDynamics
+
+    for decel in (0.0, 0.8):
+        dyn = VehicleDynamics.build(coach, turnout, 80.0, deceleration=decel)
+        times = np.asarray(landmark_times(dyn))
+        offsets = np.asarray(dyn.body_x_offsets())[np.asarray(dyn.layout.wheelsets)]
+        marks = [x for _, x in turnout.landmarks]
+        assert times.shape == (len(marks) * offsets.size,) and np.all(np.diff(times) >= 0)
+        reached = np.asarray(dyn.position_at(jnp.asarray(times)))[:, None] + offsets[None, :]  # (time, wheelset)
+        for m in marks:
+            for w in range(offsets.size):
+                assert np.min(np.abs(reached[:, w] - m)) < 1e-9

@@ -407,6 +407,9 @@ def monte_carlo(
         "dtmax": options.dtmax,
         "max_steps": options.max_steps,
         "fixed_step": options.fixed_step,
+        "pcoeff": options.pcoeff,
+        "icoeff": options.icoeff,
+        "landmark_steps": bool(options.landmark_steps),
         "failure_policy": failure_policy,
     }
     provenance = run_provenance(vehicle, turnout, generator, key, settings)

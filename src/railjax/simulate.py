@@ -95,6 +95,9 @@ class SolverOptions(NamedTuple):
     dtmax: float = 5e-3
     max_steps: int = 200_000
     fixed_step: float | None = None  # s: constant step without error control when given
+    pcoeff: float = 0.0  # PI step-size control (diffrax.PIDController): 0 / 1 = its default I controller
+    icoeff: float = 1.0
+    landmark_steps: bool = False  # step exactly onto the times each wheelset passes a track landmark
 
     def check(self, name: str = "options") -> "SolverOptions":
         """Reject impossible settings before any tracing (concrete values only): rtol, atol, dt0,
@@ -112,6 +115,11 @@ class SolverOptions(NamedTuple):
                                  + (" (s)." if field in ("dt0", "dtmax", "fixed_step") else "."))
         if not (isinstance(self.max_steps, (int, np.integer)) and not isinstance(self.max_steps, bool) and self.max_steps >= 1):
             raise ValueError(f"{name}.max_steps = {self.max_steps!r} is not allowed; it must be an integer >= 1.")
+        for field in ("pcoeff", "icoeff"):
+            value = getattr(self, field)
+            if is_concrete(value) and not (np.isfinite(float(np.asarray(value))) and 0.0 <= float(np.asarray(value)) <= 2.0):
+                raise ValueError(f"{name}.{field} = {float(np.asarray(value))!r} is not allowed; it must lie in 0..2 "
+                                 "(diffrax suggests pcoeff >= 0.2, icoeff >= 0.3, pcoeff + icoeff <= 0.7 for a PI controller).")
         return self
 
 
@@ -258,7 +266,9 @@ def solve(dynamics: VehicleDynamics, y0, duration, n_save: int, options: SolverO
     """
     ts = jnp.linspace(0.0, 1.0, n_save) * duration
     if options.fixed_step is None:
-        controller = diffrax.PIDController(rtol=options.rtol, atol=options.atol, dtmax=options.dtmax)
+        step_ts = landmark_times(dynamics) if options.landmark_steps and dynamics.track.landmarks else None
+        controller = diffrax.PIDController(rtol=options.rtol, atol=options.atol, dtmax=options.dtmax, pcoeff=options.pcoeff,
+                                           icoeff=options.icoeff, step_ts=step_ts)
         dt0 = options.dt0
     else:
         controller = diffrax.ConstantStepSize()
@@ -279,6 +289,17 @@ def solve(dynamics: VehicleDynamics, y0, duration, n_save: int, options: SolverO
             adjoint=adjoint,
             throw=False,
         )
+
+
+def landmark_times(dynamics: VehicleDynamics) -> Float[Array, "k"]:
+    """The times (s, sorted) at which each wheelset passes each of the track's landmarks
+    (switch toe, crossing nose, ...): x0 + x_w + V t - a t^2 / 2 = x_L, i.e.
+    t = 2 d / (V + sqrt(V^2 - 2 a d)) with d = x_L - x0 - x_w (negative: passed before t = 0)."""
+    marks = jnp.asarray([x for _, x in dynamics.track.landmarks], dtype=float)
+    offsets = dynamics.body_x_offsets()[jnp.asarray(dynamics.layout.wheelsets)]
+    d = marks[:, None] - dynamics.x0 - offsets[None, :]
+    v, a = dynamics.speed, dynamics.deceleration
+    return jnp.sort((2.0 * d / (v + jnp.sqrt(jnp.maximum(v * v - 2.0 * a * d, 0.0)))).ravel())
 
 
 def status_code(result, finite):
