@@ -46,7 +46,8 @@ def test_a_railjax_solve_with_traced_duration_has_no_host_callback(straight):
 
 
 @pytest.mark.parametrize("field, value", [("dt0", 0.0), ("rtol", -1e-6), ("dtmax", float("nan")), ("fixed_step", 0.0),
-                                          ("max_steps", 0), ("pcoeff", -0.1), ("icoeff", float("inf"))])
+                                          ("max_steps", 0), ("pcoeff", -0.1), ("icoeff", float("inf")),
+                                          ("dtmin", 1.0)])
 def test_impossible_solver_options_are_refused_before_tracing(straight, field, value):
     # with diffrax's checks deferred as NaN, railjax checks the options itself
     options = SolverOptions()._replace(**{field: value})

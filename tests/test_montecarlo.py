@@ -10,6 +10,7 @@ from scipy import stats
 
 import railjax
 from railjax.montecarlo import sts_from_margins
+from railjax.simulate import STATUS_SOLVER_FAILURE
 from railjax.stability import pointwise_estimate, smooth_sts_probability
 from railjax.track import AbstractGaugeGenerator, IndependentNormalGauge
 
@@ -74,6 +75,7 @@ def test_failed_realisation_is_reported_and_the_rest_survive(small_case):
                                    generator=_PoisonedGauge(region=REGION, inner=generator), progress=False, n_save=201)
     status = poisoned.status[0]
     assert status[2] != 0 and np.all(np.delete(status, 2) == 0)
+    assert status[2] == STATUS_SOLVER_FAILURE  # ended below SolverOptions.dtmin, not after max_steps
     assert poisoned.failures[0] == 1
     np.testing.assert_array_equal(np.delete(poisoned.min_margin[0], 2), np.delete(clean.min_margin[0], 2))
     # failures count as unstable by default, or are excluded on request

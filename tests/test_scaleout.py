@@ -52,6 +52,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow  # four processes (1, 2, 3 devices; batch sizes): a multi-process study, in CI's slow tier
 def test_results_agree_to_roundoff_on_one_two_three_devices_and_any_batch(tmp_path, reference):
     # issue 14: a study moved from a laptop to a server must give the same numbers. 64
     # realisations at two speeds, on 1, 2 and 3 CPU devices (subprocesses) and with another

@@ -405,6 +405,7 @@ def monte_carlo(
         "atol": options.atol,
         "dt0": options.dt0,
         "dtmax": options.dtmax,
+        "dtmin": options.dtmin,
         "max_steps": options.max_steps,
         "fixed_step": options.fixed_step,
         "pcoeff": options.pcoeff,

@@ -93,6 +93,7 @@ class SolverOptions(NamedTuple):
     atol: float = 1e-9
     dt0: float = 1e-4
     dtmax: float = 5e-3
+    dtmin: float | None = 1e-9  # s: a step size below it ends the run as a solver failure (see `check`)
     max_steps: int = 200_000
     fixed_step: float | None = None  # s: constant step without error control when given
     pcoeff: float = 0.0  # PI step-size control (diffrax.PIDController): 0 / 1 = its default I controller
@@ -101,20 +102,32 @@ class SolverOptions(NamedTuple):
 
     def check(self, name: str = "options") -> "SolverOptions":
         """Reject impossible settings before any tracing (concrete values only): rtol, atol, dt0,
-        dtmax and fixed_step must be finite and > 0 (fixed_step may be None), max_steps an integer
-        >= 1. Raises ValueError naming the field, its value and what is allowed; returns self."""
-        for field in ("rtol", "atol", "dt0", "dtmax", "fixed_step"):
+        dtmax, dtmin and fixed_step must be finite and > 0 (dtmax, dtmin, fixed_step may be None),
+        dtmin below dtmax, max_steps an integer >= 1. Raises ValueError naming the field, its value
+        and what is allowed; returns self.
+
+        dtmin: diffrax turns a NaN error estimate into a rejected step and shrinks the step by
+        5x each time, so a vector field that stays non-finite (a NaN in the track data or the
+        forces, the state still finite) would otherwise be retried until max_steps (200000
+        steps; under vmap every lane of the chunk waits for it). Below dtmin the run ends at once
+        with a solver failure. 1e-9 s is far below any step the default turnout needs (the
+        Monte Carlo's are about 3 ms)."""
+        for field in ("rtol", "atol", "dt0", "dtmax", "dtmin", "fixed_step"):
             value = getattr(self, field)
-            if value is None and field in ("dtmax", "fixed_step"):
+            if value is None and field in ("dtmax", "dtmin", "fixed_step"):
                 continue
             if not is_concrete(value):
                 continue
             v = float(np.asarray(value))
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name}.{field} = {v!r} is not allowed; it must be finite and > 0"
-                                 + (" (s)." if field in ("dt0", "dtmax", "fixed_step") else "."))
+                                 + (" (s)." if field in ("dt0", "dtmax", "dtmin", "fixed_step") else "."))
         if not (isinstance(self.max_steps, (int, np.integer)) and not isinstance(self.max_steps, bool) and self.max_steps >= 1):
             raise ValueError(f"{name}.max_steps = {self.max_steps!r} is not allowed; it must be an integer >= 1.")
+        if (self.dtmin is not None and self.dtmax is not None and is_concrete(self.dtmin) and is_concrete(self.dtmax)
+                and float(np.asarray(self.dtmin)) >= float(np.asarray(self.dtmax))):
+            raise ValueError(f"{name}.dtmin = {float(np.asarray(self.dtmin))!r} s is not allowed; it must be below "
+                             f"{name}.dtmax = {float(np.asarray(self.dtmax))!r} s.")
         for field in ("pcoeff", "icoeff"):
             value = getattr(self, field)
             if is_concrete(value) and not (np.isfinite(float(np.asarray(value))) and 0.0 <= float(np.asarray(value)) <= 2.0):
@@ -267,8 +280,8 @@ def solve(dynamics: VehicleDynamics, y0, duration, n_save: int, options: SolverO
     ts = jnp.linspace(0.0, 1.0, n_save) * duration
     if options.fixed_step is None:
         step_ts = landmark_times(dynamics) if options.landmark_steps and dynamics.track.landmarks else None
-        controller = diffrax.PIDController(rtol=options.rtol, atol=options.atol, dtmax=options.dtmax, pcoeff=options.pcoeff,
-                                           icoeff=options.icoeff, step_ts=step_ts)
+        controller = diffrax.PIDController(rtol=options.rtol, atol=options.atol, dtmax=options.dtmax, dtmin=options.dtmin,
+                                           force_dtmin=False, pcoeff=options.pcoeff, icoeff=options.icoeff, step_ts=step_ts)
         dt0 = options.dt0
     else:
         controller = diffrax.ConstantStepSize()
