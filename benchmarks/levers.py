@@ -7,10 +7,11 @@ but pay more per-step overhead), the step-size controller's PI coefficients (dif
 suggested ranges; the default is its I controller, pcoeff 0, icoeff 1), and stepping exactly
 onto the times the wheelsets pass the turnout's landmarks (`SolverOptions.landmark_steps`:
 switch toe, end of switch panel, crossing nose, end of turnout). Each timing is the best of
-`--repeats` calls after the compiling first call; each variant's minimum margins are compared
-with the default's (the solver's own error is ~1 um, docs/model.md section 7).
+`--repeats` calls after the first call (which compiles, or loads the kernel from the persistent
+cache, `railjax.use_persistent_cache`); the default runs first and last, and the speed-ups are
+against the mean of the two. Each variant's minimum margins are compared with the default's.
 
-Usage: python benchmarks/levers.py [--n 256] [--repeats 2] [--json FILE]
+Usage: python benchmarks/levers.py [--n 256] [--repeats 3] [--json FILE]
 """
 
 from __future__ import annotations
@@ -38,17 +39,19 @@ VARIANTS = [
     ("PI 0.3 / 0.3", {}, {"pcoeff": 0.3, "icoeff": 0.3}),
     ("PI 0.4 / 0.3", {}, {"pcoeff": 0.4, "icoeff": 0.3}),
     ("landmark steps", {}, {"landmark_steps": True}),
+    ("default, again", {}, {}),  # the baseline at both ends: the machine's drift over the run
 ]
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--n", type=int, default=256, help="realisations per variant")
-    p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--quick", action="store_true", help="n = 32, the first three variants, one repeat")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
     n, repeats, variants = (32, 1, VARIANTS[:3]) if args.quick else (args.n, args.repeats, VARIANTS)
+    railjax.use_persistent_cache()
     vehicle, turnout = railjax.Vehicle.default(), railjax.Turnout.default()
     key, speed = jax.random.key(0), railjax.kmh_to_ms(300.0)
     rows, reference = [], None
@@ -75,7 +78,8 @@ def main():
         print(f"{name:34s} {row['crossings_per_s']:6.1f}/s  steps mean {row['steps_mean']:6.1f} max {row['steps_max']:5d}  "
               f"P_STS {row['p_stable']:.4f}  max |dmargin| {row['max_margin_change_um']:7.3f} um  "
               f"(first call {first:5.1f} s)", flush=True)
-    base = rows[0]["crossings_per_s"]
+    base = 0.5 * (rows[0]["crossings_per_s"] + rows[-1]["crossings_per_s"]) if rows[-1]["variant"].startswith("default") \
+        else rows[0]["crossings_per_s"]
     for row in rows:
         row["speedup_vs_default"] = row["crossings_per_s"] / base
     print("speed-up against the default: " + ", ".join(f"{r['variant']} {r['speedup_vs_default']:.2f}x" for r in rows[1:]))

@@ -18,6 +18,7 @@ _use_all_cores()  # one CPU device per core unless the user chose (JAX_NUM_CPU_D
 
 from . import contact as contact, params as params, track as track, vehicle as vehicle  # noqa: E402
 from ._units import kmh_to_ms as kmh_to_ms, ms_to_kmh as ms_to_kmh  # noqa: E402
+from ._cacheable import use_persistent_cache as use_persistent_cache  # noqa: E402
 from .params import Vehicle as Vehicle  # noqa: E402
 from .simulate import SolverOptions as SolverOptions, Trajectory as Trajectory  # noqa: E402
 from .simulate import initial_state as initial_state, simulate as simulate  # noqa: E402
