@@ -47,10 +47,14 @@ class _NanChecks:
 @contextlib.contextmanager
 def deferred_checks_as_nan():
     """While the block runs, diffrax.diffeqsolve's argument checks compile without host callbacks."""
-    from diffrax import _integrate
+    try:
+        from diffrax import _integrate
 
-    with _LOCK:
         original = _integrate.eqxi
+    except (ImportError, AttributeError):  # another diffrax layout: trace as is (correct, only not cacheable;
+        yield  # tests/test_compilation_cache.py then fails and says so)
+        return
+    with _LOCK:
         if isinstance(original, _NanChecks):  # nested: already in effect
             yield
             return
@@ -59,7 +63,6 @@ def deferred_checks_as_nan():
             yield
         finally:
             _integrate.eqxi = original
-
 
 
 def use_persistent_cache() -> str | None:
