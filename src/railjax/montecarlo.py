@@ -24,7 +24,7 @@ from ._errors import check_speed
 from ._extremum import RefinedMinimum
 from ._units import ms_to_kmh
 from .params import Vehicle
-from .simulate import STATUS_MESSAGES, STATUS_OK, SolverOptions, check_vehicle_on_track, default_duration, initial_state, solve, status_code
+from .simulate import STATUS_MESSAGES, STATUS_OK, SolverOptions, check_vehicle_on_track, checked_options, default_duration, initial_state, solve, status_code
 from . import distributed
 from .track import AbstractGaugeGenerator, IndependentNormalGauge, Track
 from .vehicle import VehicleDynamics, rear_overhang, wheelset_x_offsets
@@ -375,10 +375,7 @@ def monte_carlo(
     if failure_policy not in FAILURE_POLICIES:
         raise ValueError(f"failure_policy = {failure_policy!r} is not allowed; choose one of {FAILURE_POLICIES}.")
     generator = IndependentNormalGauge() if generator is None else generator
-    options = MC_SOLVER_OPTIONS if options is None else options
-    if not isinstance(options, SolverOptions):
-        raise TypeError(f"options must be a railjax.SolverOptions, got {type(options).__name__}.")
-    options.check()
+    options = checked_options(MC_SOLVER_OPTIONS if options is None else options)
     profile = resolve_profile(contact, profile, turnout)
     n, batch_size = int(n), int(batch_size)
     check_vehicle_on_track(vehicle, turnout, option_names={"track": "turnout"})

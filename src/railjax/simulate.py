@@ -136,6 +136,13 @@ class SolverOptions(NamedTuple):
         return self
 
 
+def checked_options(options, name: str = "options") -> SolverOptions:
+    """`options` if it is a `SolverOptions` whose settings pass `SolverOptions.check`, else the error."""
+    if not isinstance(options, SolverOptions):
+        raise TypeError(f"{name} must be a railjax.SolverOptions, got {type(options).__name__}.")
+    return options.check(name)
+
+
 def check_vehicle_on_track(vehicle: Vehicle, track: Track, *, initial_lateral=0.0, option_names: dict | None = None) -> None:
     """Reject the physically impossible before any tracing (concrete values only), naming the
     input (`option_names` maps "track" / "initial_lateral" to how the caller calls them):
@@ -259,9 +266,7 @@ def simulate(
                 f"deceleration = {float(np.asarray(deceleration))!r} m/s^2 over duration = {float(np.asarray(duration))!r} s "
                 f"ends at {end_speed:.3g} m/s; the speed must stay > 0."
             )
-    if not isinstance(options, SolverOptions):
-        raise TypeError(f"options must be a railjax.SolverOptions, got {type(options).__name__}.")
-    options.check()
+    checked_options(options)
     dynamics = VehicleDynamics.build(vehicle, track, speed, creep_law=creep_law, flange=flange, deceleration=deceleration,
                                      contact=contact, profile=profile)
     if y0 is None:
