@@ -48,6 +48,7 @@ import math
 from typing import NamedTuple
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
@@ -418,10 +419,10 @@ def _hermite_coefficients(fields: np.ndarray, y_step: float, gauge_step: float) 
     return np.stack([fields, fy * y_step, fg * gauge_step, fyg * y_step * gauge_step], axis=-2)
 
 
-def _split_fields(fields: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The solved (smoothed) fields, in the `_N_FIELDS` order, as the three tables of
-    `ProfileGeometry` (coefficients, motion, detail), each contact's Hertz shape computed on the
-    nodes."""
+def _split_fields(fields: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The solved (smoothed) fields, in the `_N_FIELDS` order, as the two tables of
+    `ProfileGeometry` (running: delta_r, gamma, Kalker abscissa, area factor, roll, rise; detail),
+    each contact's Hertz shape computed on the nodes."""
     from ._hertz import hertz_shape
     from ._kalker import kalker_abscissa
 
@@ -429,8 +430,8 @@ def _split_fields(fields: np.ndarray, radius: float) -> tuple[np.ndarray, np.nda
     k_wheel, k_rail, roll, rise = fields[..., 6:8], fields[..., 8:10], fields[..., 10:11], fields[..., 11:12]
     shape = hertz_shape(1.0 / (radius + delta_r), np.maximum(k_wheel + k_rail, HERTZ_CURVATURE_FLOOR))
     s_kalker = np.asarray(kalker_abscissa(shape.a_over_b))
-    running = np.concatenate([delta_r, gamma, s_kalker, np.asarray(shape.area_factor)], axis=-1)
-    return running, np.concatenate([roll, rise], axis=-1), np.concatenate([lateral, k_wheel, k_rail], axis=-1)
+    running = np.concatenate([delta_r, gamma, s_kalker, np.asarray(shape.area_factor), roll, rise], axis=-1)
+    return running, np.concatenate([lateral, k_wheel, k_rail], axis=-1)
 
 
 class ProfileGeometry(AbstractContactGeometry):
@@ -451,19 +452,18 @@ class ProfileGeometry(AbstractContactGeometry):
     inclination. Outside the table u and G are clamped (held at the edge values); the table
     spans |u| <= y_max and the gauge range it was built for.
 
-    Three tables: `coefficients` and `motion_table` hold what the equations of motion read in every
-    evaluation (`running`): delta_r, gamma and each contact's Hertz shape -- the Kalker abscissa
-    of its axis ratio and its area factor, `hertz_shape` at the table's radius r0 + delta_r and
-    the transverse curvature sum floored at `HERTZ_CURVATURE_FLOOR`, computed on the nodes and
-    interpolated like the rest --, and (`motion_table`) the roll and rise, whose rates the equations
-    also need (`jax.jvp(geometry.motion, ...)`: only these two fields carry a tangent); `detail`
+    Two tables: `coefficients` holds what the equations of motion read in every evaluation
+    (`running`, `running_with_rates`): delta_r, gamma, each contact's Hertz shape -- the Kalker
+    abscissa of its axis ratio and its area factor, `hertz_shape` at the table's radius
+    r0 + delta_r and the transverse curvature sum floored at `HERTZ_CURVATURE_FLOOR`, computed on
+    the nodes and interpolated like the rest --, and the roll and rise, whose rates the
+    equations also need (the derivative of the same patch: one lookup per evaluation); `detail`
     holds the contact positions and the curvatures.
 
     `raw_delta_r` keeps the unsmoothed r_l - r_r on the grid for the EN 15302 conicity.
     """
 
-    coefficients: Float[Array, "n_incl n_gauge n_y 4 8"]
-    motion_table: Float[Array, "n_incl n_gauge n_y 4 2"]
+    coefficients: Float[Array, "n_incl n_gauge n_y 4 10"]
     detail: Float[Array, "n_incl n_gauge n_y 4 6"]
     two_point: Float[Array, "n_incl n_gauge 2 2"]
     raw_delta_r: Float[Array, "n_incl n_gauge n_y"]
@@ -538,7 +538,7 @@ class ProfileGeometry(AbstractContactGeometry):
         n_y = 2 * int(round(y_max / y_step)) + 1
         y = -y_max + y_step * np.arange(n_y)
         kw = dict(flange_back_spacing=flange_back_spacing, radius=radius, half_distance=half_distance, with_roll=with_roll)
-        coeffs, motions, details, tp, raw = [], [], [], [], []
+        coeffs, details, tp, raw = [], [], [], []
         half = n_y // 2  # y[half] == 0; the same wheel and rail on both sides: solve u >= 0, mirror
         for i in incl:
             t = contact_table(wheel, rail, y[half:], gauge, i, **kw)
@@ -560,15 +560,14 @@ class ProfileGeometry(AbstractContactGeometry):
                 j_nom = int(np.argmin(np.abs(gauge - nominal_gauge)))
                 if abs(gauge[j_nom] - nominal_gauge) < 1e-12:
                     fields[..., 11] -= fields[j_nom, half, 11]
-            running, motion, detail = _split_fields(fields, radius)
+            running, detail = _split_fields(fields, radius)
             coeffs.append(_hermite_coefficients(running, y_step, gauge_step))
-            motions.append(_hermite_coefficients(motion, y_step, gauge_step))
             details.append(_hermite_coefficients(detail, y_step, gauge_step))
             off = two_point_offsets(wheel, rail, gauge, i, **kw)
             tp.append(np.stack([off, _node_slopes(off, gauge_step, axis=0) * gauge_step], axis=-2))
             raw.append(dr_raw)
         return cls(
-            coefficients=jnp.asarray(np.stack(coeffs)), motion_table=jnp.asarray(np.stack(motions)), detail=jnp.asarray(np.stack(details)), two_point=jnp.asarray(np.stack(tp)),
+            coefficients=jnp.asarray(np.stack(coeffs)), detail=jnp.asarray(np.stack(details)), two_point=jnp.asarray(np.stack(tp)),
             raw_delta_r=jnp.asarray(np.stack(raw)), y0=float(y[0]), y_step=float(y_step), gauge0=float(gauge[0]),
             gauge_step=float(gauge_step), inclinations=incl, nominal_gauge=float(nominal_gauge), smoothing=float(smoothing),
             description=f"{wheel.name} on {rail.name}, A_R {flange_back_spacing} m, r0 {radius} m, "
@@ -604,46 +603,66 @@ class ProfileGeometry(AbstractContactGeometry):
         onehot = lambda idx: jnp.arange(n) == idx[..., None]  # noqa: E731
         return w + onehot(k) * (1 - t)[..., None] + onehot(k + 1) * t[..., None]
 
-    def _lookup(self, table, u, gauge, inclination):
-        """Bicubic Hermite value of every field of `table` at (u, G), linear between inclinations."""
+    def _locate(self, u, gauge):
+        """Cell indices (i along u, j along G) of the queries, u and G broadcast together."""
         u = jnp.asarray(u, dtype=float)
         g = jnp.asarray(self.nominal_gauge if gauge is None else gauge, dtype=float)
         u, g = jnp.broadcast_arrays(u, g)
-        n_i, n_g, n_y = table.shape[:3]
-        i, t = _cell(u, self.y0, self.y_step, n_y)
-        j, s = _cell(g, self.gauge0, self.gauge_step, n_g)
+        n_g, n_y = self.coefficients.shape[1:3]
+        i, _ = _cell(u, self.y0, self.y_step, n_y)
+        j, _ = _cell(g, self.gauge0, self.gauge_step, n_g)
+        return u, g, i, j
+
+    def _patch(self, table, u, g, i, j, inclination):
+        """Bicubic Hermite value of every field of `table` at (u, G) in the cells (i, j), linear
+        between inclinations. Differentiable in u and G (the cell indices carry no tangent)."""
+        t = (jnp.clip(u, self.y0, self.y0 + self.y_step * (table.shape[2] - 1)) - self.y0) / self.y_step - i
+        s = (jnp.clip(g, self.gauge0, self.gauge0 + self.gauge_step * (table.shape[1] - 1)) - self.gauge0) / self.gauge_step - j
         ht, hs = _hermite(t), _hermite(s)
-        out = 0.0
+        # the 16 weights of the four corners' (value, d/dy, d/dG, d2/dydG) and one reduction over
+        # them: XLA:CPU computes a reduction once, where it copies a sum of products written
+        # out term by term into every consumer of the fields (measured: benchmarks/contact_tiers.py)
+        weights, corners = [], []
         for a in (0, 1):
             for b in (0, 1):
-                c = table[:, j + b, i + a]  # (n_i, ..., 4, fields)
-                wv_y, wd_y = ht[a], ht[2 + a]
-                wv_g, wd_g = hs[b], hs[2 + b]
-                # four products summed by hand, not an einsum: XLA:CPU runs a batched dot (or a
-                # reduction) of these tiny shapes several times slower
-                w = (wv_y * wv_g, wd_y * wv_g, wv_y * wd_g, wd_y * wd_g)
-                for k in range(4):
-                    out = out + w[k][..., None] * c[..., k, :]
+                corners.append(table[:, j + b, i + a])  # (n_i, ..., 4, fields)
+                weights += [ht[a] * hs[b], ht[2 + a] * hs[b], ht[a] * hs[2 + b], ht[2 + a] * hs[2 + b]]
+        out = jnp.sum(jnp.stack(weights, axis=-1)[..., None] * jnp.concatenate(corners, axis=-2), axis=-2)
         weights = self._weights(inclination)
         return out[0] if weights is None else jnp.einsum("...i,i...c->...c", weights, out)
 
+    def _lookup(self, table, u, gauge, inclination):
+        """Bicubic Hermite value of every field of `table` at (u, G), linear between inclinations."""
+        u, g, i, j = self._locate(u, gauge)
+        return self._patch(table, u, g, i, j, inclination)
+
     def motion(self, u, gauge=None, inclination=None) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
         """Wheelset roll (rad) and rise (m) at lateral displacement u (m) on gauge G (m)."""
-        f = self._lookup(self.motion_table, u, gauge, inclination)
-        return f[..., 0], f[..., 1]
-
-    def running(self, u, gauge=None, inclination=None, motion=None) -> ContactPoints:
-        """What the equations of motion need at lateral displacement u (m) on gauge G (m):
-        delta_r, gamma, roll, rise and each contact's Hertz shape (kalker_abscissa,
-        hertz_area); the detail fields (curvatures, contact positions) are None. `motion`:
-        (roll, rise) already looked up (`motion`, e.g. as the primal of its jvp), not again."""
         f = self._lookup(self.coefficients, u, gauge, inclination)
-        roll, rise = self.motion(u, gauge, inclination) if motion is None else motion
+        return f[..., 8], f[..., 9]
+
+    @staticmethod
+    def _running_points(f) -> ContactPoints:
         return ContactPoints(
-            delta_r=f[..., 0:2], gamma=f[..., 2:4], roll=roll, rise=rise,
+            delta_r=f[..., 0:2], gamma=f[..., 2:4], roll=f[..., 8], rise=f[..., 9],
             wheel_curvature=None, rail_curvature=None, contact_lateral=None,
             kalker_abscissa=f[..., 4:6], hertz_area=f[..., 6:8],
         )
+
+    def running(self, u, gauge=None, inclination=None) -> ContactPoints:
+        """What the equations of motion need at lateral displacement u (m) on gauge G (m):
+        delta_r, gamma, roll, rise and each contact's Hertz shape (kalker_abscissa,
+        hertz_area); the detail fields (curvatures, contact positions) are None."""
+        return self._running_points(self._lookup(self.coefficients, u, gauge, inclination))
+
+    def running_with_rates(self, u, gauge, inclination, u_rate, gauge_rate) -> tuple[ContactPoints, tuple]:
+        """`running` and the rates of roll (rad/s) and rise (m/s) for the rates u_rate (m/s) and
+        gauge_rate (m/s, dG/dt) of u and G: one table lookup, the rates the derivative of the
+        same bicubic patch (forward mode, only the two motion fields' tangents are kept)."""
+        u, g, i, j = self._locate(u, gauge)
+        du, dg = jnp.broadcast_arrays(jnp.asarray(u_rate, dtype=float), jnp.asarray(gauge_rate, dtype=float))
+        f, df = jax.jvp(lambda uu, gg: self._patch(self.coefficients, uu, gg, i, j, inclination), (u, g), (du, dg))
+        return self._running_points(f), (df[..., 8], df[..., 9])
 
     def __call__(self, u, gauge=None, inclination=None) -> ContactPoints:
         """Contact functions at lateral displacement u (m, left positive) on gauge G (m).
@@ -665,9 +684,9 @@ class ProfileGeometry(AbstractContactGeometry):
         g = jnp.asarray(self.nominal_gauge if gauge is None else gauge, dtype=float)
         j, s = _cell(g, self.gauge0, self.gauge_step, self.two_point.shape[1])
         h = _hermite(s)
-        c0, c1 = self.two_point[:, j], self.two_point[:, j + 1]  # (n_i, ..., 2, 2)
-        out = (h[0][..., None] * c0[..., 0, :] + h[1][..., None] * c1[..., 0, :]
-               + h[2][..., None] * c0[..., 1, :] + h[3][..., None] * c1[..., 1, :])
+        w = jnp.stack([h[0], h[2], h[1], h[3]], axis=-1)  # weights of (value, slope) at j, then at j + 1
+        c = jnp.concatenate([self.two_point[:, j], self.two_point[:, j + 1]], axis=-2)  # (n_i, ..., 4, 2)
+        out = jnp.sum(w[..., None] * c, axis=-2)  # one reduction (see `_patch`)
         weights = self._weights(inclination)
         if weights is None:
             return out[0]

@@ -21,40 +21,38 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
-from jax import lax
 from jaxtyping import Array, Float
 
 
-# The Hermite basis functions on [0, 1] as polynomial coefficients of (1, t, t^2, ..., t^5), one
-# column each, evaluated together by Horner's rule (a few array operations for all of them):
-_CUBIC = (  # weights of (p1, m1, p2, m2) in f, df/dt, d2f/dt2
-    ((1, 0, -3, 2), (0, 1, -2, 1), (0, 0, 3, -2), (0, 0, -1, 1)),
-    ((0, -6, 6), (1, -4, 3), (0, 6, -6), (0, -2, 3)),
-    ((-6, 12), (-4, 6), (6, -12), (-2, 6)),
-)
-_QUINTIC = (  # weights of (p1, p2, m1, m2, c1, c2) in f; of (p1 - p2, m1, m2, c1, c2) in df/dt, d2f/dt2
-    ((1, 0, 0, -10, 15, -6), (0, 0, 0, 10, -15, 6), (0, 1, 0, -6, 8, -3), (0, 0, 0, -4, 7, -3),
-     (0, 0, 0.5, -1.5, 1.5, -0.5), (0, 0, 0, 0.5, -1, 0.5)),
-    ((0, 0, -30, 60, -30), (1, 0, -18, 32, -15), (0, 0, -12, 28, -15), (0, 1, -4.5, 6, -2.5), (0, 0, 1.5, -4, 2.5)),
-    ((0, -60, 180, -120), (0, -36, 96, -60), (0, -24, 84, -60), (1, -9, 18, -10), (0, 3, -12, 10)),
-)
+def _sample_weights() -> np.ndarray:
+    """Polynomial coefficients (power, sample, output) of both interpolants as weights of the
+    four samples p0..p3: outputs (cubic f, df/dt, d2f/dt2, quintic f, df/dt, d2f/dt2).
+
+    Written once from the Hermite basis on [0, 1] and the node data in terms of the samples
+    (m_k, c_k of the module docstring); the derivatives are the basis polynomials' own
+    (numpy.polynomial), so nothing is written twice."""
+    from numpy.polynomial import polynomial as P
+
+    # cubic Hermite basis of (p1, m1, p2, m2); quintic of (p1, p2, m1, m2, c1, c2): coefficients of 1, t, ...
+    cubic = ((1, 0, -3, 2), (0, 1, -2, 1), (0, 0, 3, -2), (0, 0, -1, 1))
+    quintic = ((1, 0, 0, -10, 15, -6), (0, 0, 0, 10, -15, 6), (0, 1, 0, -6, 8, -3), (0, 0, 0, -4, 7, -3),
+               (0, 0, 0.5, -1.5, 1.5, -0.5), (0, 0, 0, 0.5, -1, 0.5))
+    # node data as combinations of (p0, p1, p2, p3)
+    p1, p2 = (0, 1, 0, 0), (0, 0, 1, 0)
+    m1, m2 = (-0.5, 0, 0.5, 0), (0, -0.5, 0, 0.5)
+    c1, c2 = (1, -2, 1, 0), (0, 1, -2, 1)
+    table = np.zeros((6, 4, 6))
+    for out, (basis, nodes) in enumerate(((cubic, (p1, m1, p2, m2)), (quintic, (p1, p2, m1, m2, c1, c2)))):
+        for poly, node in zip(basis, nodes):
+            for d in range(3):
+                c = P.polyder(np.asarray(poly, float), d)
+                table[: c.size, :, 3 * out + d] += np.outer(c, node)
+    return table
 
 
-def _basis_table():
-    columns, index = [], []
-    for family in (_CUBIC, _QUINTIC):
-        rows = []
-        for derivative in family:
-            rows.append(tuple(range(len(columns), len(columns) + len(derivative))))
-            columns.extend(derivative)
-        index.append(tuple(rows))
-    table = np.zeros((6, len(columns)))
-    for k, c in enumerate(columns):
-        table[: len(c), k] = c
-    return table, index[0], index[1]
-
-
-_BASIS, _CUBIC_INDEX, _QUINTIC_INDEX = _basis_table()
+_WEIGHTS = _sample_weights()
+CUBIC, QUINTIC = slice(0, 3), slice(3, 6)
+"""The outputs of `_WEIGHTS` (and `Stencil.weights`) of each interpolant: f, df/dt, d2f/dt2."""
 
 
 class Stencil(NamedTuple):
@@ -62,7 +60,7 @@ class Stencil(NamedTuple):
     interval index i with t = s - i in [0, 1], and the rows (i - 1, i, i + 1, i + 2) of its
     four-sample stencil, clamped to the data (the first / last sample repeated beyond it).
     One stencil serves every field sampled on the grid (`Track.at` looks up eight).
-    `basis` (x.shape + (29,)): every Hermite basis function at t (`_CUBIC`, `_QUINTIC`)."""
+    `weights` (x.shape + (4, 6)): each sample's weight in each output of `_WEIGHTS` at t."""
 
     s: Array
     inside: Array
@@ -70,7 +68,7 @@ class Stencil(NamedTuple):
     rows: tuple
     n: int
     dx: float
-    basis: Array
+    weights: Array
 
 
 def stencil(n: int, x_start, dx, x) -> Stencil:
@@ -80,31 +78,27 @@ def stencil(n: int, x_start, dx, x) -> Stencil:
     i = jnp.floor(s_c).astype(jnp.int32)
     rows = (jnp.maximum(i - 1, 0), i, jnp.minimum(i + 1, n - 1), jnp.minimum(i + 2, n - 1))
     t = s_c - i
-    tc = t[..., None]
-    basis = jnp.asarray(_BASIS[5], dtype=t.dtype)
-    for power in range(4, -1, -1):  # Horner: ((c5 t + c4) t + ...) t + c0, every column at once
-        basis = basis * tc + _BASIS[power]
-    return Stencil(s, inside, t, rows, n, dx, basis)
+    tc = t[..., None, None]
+    weights = jnp.asarray(_WEIGHTS[5], dtype=t.dtype)
+    for power in range(4, -1, -1):  # Horner: ((c5 t + c4) t + ...) t + c0, every weight at once
+        weights = weights * tc + _WEIGHTS[power]
+    return Stencil(s, inside, t, rows, n, dx, weights)
 
 
-def _points(values, st: Stencil):
-    """The stencil's four samples p0..p3 of stacked fields (n, F), each x.shape + (F,)."""
-    rows = jnp.stack(st.rows)  # one gather of the four rows of every column
-    p = values.at[rows].get(mode="promise_in_bounds")  # rows are clamped
-    return p[0], p[1], p[2], p[3]
+def _combine(values, st: Stencil, outputs: slice):
+    """The interpolant's (f, df/dt, d2f/dt2) of stacked fields (n, F): the four samples of the
+    stencil (one gather) weighted and summed in one reduction, x.shape + (3, F). One reduction,
+    not a sum written out term by term: XLA:CPU copies such a sum into every consumer of the
+    result, a reduction it computes once (benchmarks/README.md, "Where a step's time goes")."""
+    rows = jnp.stack(st.rows, axis=-1)  # x.shape + (4,)
+    p = values.at[rows].get(mode="promise_in_bounds")  # x.shape + (4, F); rows are clamped
+    w = st.weights[..., outputs]  # x.shape + (4, 3)
+    return jnp.sum(w[..., None] * p[..., None, :], axis=-3)
 
 
-def _dot(st: Stencil, columns, points):
-    """sum_k basis_k(t) * point_k over the basis functions `columns` of the stencil's table."""
-    w = [lax.slice_in_dim(st.basis, k, k + 1, axis=-1) for k in columns]  # x.shape + (1,): one op each
-    out = w[0] * points[0]
-    for wk, p in zip(w[1:], points[1:]):
-        out = out + wk * p
-    return out
-
-
-def _outside(values, st: Stencil, f, df, d2f):
+def _outside(values, st: Stencil, out):
     s, inside = st.s[..., None], st.inside[..., None]
+    f, df, d2f = out[..., 0, :], out[..., 1, :], out[..., 2, :]
     f = jnp.where(s < 0.0, values[0], jnp.where(s > st.n - 1, values[-1], f))
     return f, jnp.where(inside, df / st.dx, 0.0), jnp.where(inside, d2f / st.dx**2, 0.0)
 
@@ -125,21 +119,13 @@ def _columns(interpolate):
 def cubic_at(values: Float[Array, "n *fields"], st: Stencil) -> tuple[Array, Array, Array]:
     """`hermite_uniform` on a precomputed `stencil`; values (n,) or several fields stacked as
     columns (n, F), each interpolated alike: results with x.shape (+ (F,))."""
-    p0, p1, p2, p3 = _points(values, st)
-    nodes = (p1, 0.5 * (p2 - p0), p2, 0.5 * (p3 - p1))  # values and slopes m at both ends
-    f, df, d2f = (_dot(st, columns, nodes) for columns in _CUBIC_INDEX)
-    return _outside(values, st, f, df, d2f)
+    return _outside(values, st, _combine(values, st, CUBIC))
 
 
 @_columns
 def quintic_at(values: Float[Array, "n *fields"], st: Stencil) -> tuple[Array, Array, Array]:
     """`hermite_uniform_c2` on a precomputed `stencil` (values as for `cubic_at`)."""
-    p0, p1, p2, p3 = _points(values, st)
-    m1, m2 = 0.5 * (p2 - p0), 0.5 * (p3 - p1)
-    c1, c2 = p2 - 2.0 * p1 + p0, p3 - 2.0 * p2 + p1
-    f = _dot(st, _QUINTIC_INDEX[0], (p1, p2, m1, m2, c1, c2))
-    df, d2f = (_dot(st, columns, (p1 - p2, m1, m2, c1, c2)) for columns in _QUINTIC_INDEX[1:])
-    return _outside(values, st, f, df, d2f)
+    return _outside(values, st, _combine(values, st, QUINTIC))
 
 
 def hermite_uniform(values: Float[Array, "n"], x_start, dx, x) -> tuple[Array, Array, Array]:

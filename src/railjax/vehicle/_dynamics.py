@@ -245,11 +245,9 @@ class VehicleDynamics(eqx.Module):
         psi_rel = psi_ws - tp.alignment_slope  # yaw relative to the track: enters the lateral creepage
 
         if self.contact == "profile":  # the contact functions at the local gauge, and the rates
-            # of roll and rise (the only fields whose rates enter: their tangents alone are taken)
-            incl = self._inclination(tp)
-            motion, (roll_rate, rise_rate) = jax.jvp(lambda uu, gg: self.profile.motion(uu, gg, incl), (u, tp.gauge),
-                                                     (ud, V * tp.gauge_slope))
-            contact = self.profile.running(u, tp.gauge, incl, motion=motion)
+            # of roll and rise (the only fields whose rates enter)
+            contact, (roll_rate, rise_rate) = self.profile.running_with_rates(
+                u, tp.gauge, self._inclination(tp), ud, V * tp.gauge_slope)
         else:
             contact, contact_rate = jax.jvp(ConicalGeometry.from_vehicle(v), (u,), (ud,))
             roll_rate, rise_rate = contact_rate.roll, contact_rate.rise
