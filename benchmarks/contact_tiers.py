@@ -3,9 +3,10 @@
 Issue 11's target: the profile tier (S1002 on 60E1 1:40, contact functions at the local gauge,
 per-contact Hertz-Kalker coefficients) costs at most 1.5x the conical tier per crossing. Both
 run in one process, side by side, on the same realisations of the default turnout and coach,
-compile excluded (each timing is the best of `--repeats` calls after a warm-up call).
+compile excluded (each timing is the best of `--repeats` calls after a warm-up call, the two
+tiers' calls interleaved).
 
-Usage: python benchmarks/contact_tiers.py [--n 64] [--speed-kmh 300] [--repeats 3] [--json FILE]
+Usage: python benchmarks/contact_tiers.py [--n 64] [--speed-kmh 300] [--repeats 5] [--json FILE]
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--n", type=int, default=64, help="realisations per timing")
     p.add_argument("--speed-kmh", type=float, default=300.0)
-    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--quick", action="store_true", help="n = 16, one repeat")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
@@ -39,19 +40,26 @@ def main():
     t0 = time.perf_counter()
     railjax.contact.ProfileGeometry.default()
     table_s = time.perf_counter() - t0
-    rows = {}
+    rows, runs, results = {}, {}, {}
     for contact in ("conical", "profile"):
-        run = lambda: railjax.monte_carlo(vehicle, turnout, [speed], n, key, batch_size=n, progress=False,  # noqa: E731
-                                          contact=contact, keep_traces=False)
+        runs[contact] = lambda contact=contact: railjax.monte_carlo(  # noqa: E731
+            vehicle, turnout, [speed], n, key, batch_size=n, progress=False, contact=contact, keep_traces=False)
         t0 = time.perf_counter()
-        r = run()
-        first = time.perf_counter() - t0
-        best = min(_time(run) for _ in range(repeats))
-        rows[contact] = {"first_call_s": first, "best_s": best, "crossings_per_s": n / best,
-                         "steps_mean": float(np.mean(r.solver_steps)), "p_stable": float(r.p_stable[0]),
-                         "failures": int(r.failures[0])}
-        print(f"{contact:8s} first call {first:6.1f} s (compile), {best:6.2f} s per {n} crossings = {n / best:6.1f}/s, "
-              f"{rows[contact]['steps_mean']:.0f} steps, P_STS {rows[contact]['p_stable']:.3f}", flush=True)
+        results[contact] = runs[contact]()
+        rows[contact] = {"first_call_s": time.perf_counter() - t0}
+    # the repeats interleaved (conical, profile, conical, ...): a slow spell of the shared machine
+    # then hits both tiers, not one
+    times = {contact: [] for contact in runs}
+    for _ in range(repeats):
+        for contact, run in runs.items():
+            times[contact].append(_time(run))
+    for contact, r in results.items():
+        best = min(times[contact])
+        rows[contact].update({"best_s": best, "times_s": times[contact], "crossings_per_s": n / best,
+                              "steps_mean": float(np.mean(r.solver_steps)), "p_stable": float(r.p_stable[0]),
+                              "failures": int(r.failures[0])})
+        print(f"{contact:8s} first call {rows[contact]['first_call_s']:6.1f} s (compile), {best:6.2f} s per {n} crossings "
+              f"= {n / best:6.1f}/s, {rows[contact]['steps_mean']:.0f} steps, P_STS {rows[contact]['p_stable']:.3f}", flush=True)
     ratio = rows["profile"]["best_s"] / rows["conical"]["best_s"]
     print(f"profile / conical cost per crossing: {ratio:.2f} (target <= 1.5); profile table built in {table_s:.1f} s")
     if args.json:

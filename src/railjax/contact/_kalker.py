@@ -70,7 +70,10 @@ def kalker_at_abscissa(s, poisson_ratio):
     cs = jnp.asarray(coeffs)
     if jnp.ndim(nu) == 0:  # one material (the usual case): the table at nu first, then one lookup
         c_nu = jnp.sum(weights[:, None] * cs, axis=-2)  # (n, 4)
-        c = (1.0 - w)[..., None] * c_nu[i] + w[..., None] * c_nu[i + 1]
+        # both nodes in one gather, weighted and summed in one reduction (XLA:CPU computes a
+        # reduction once; a sum written out is copied into every consumer of the result)
+        nodes = c_nu.at[jnp.stack([i, i + 1], axis=-1)].get(mode="promise_in_bounds")  # (..., 2, 4); i <= n - 2
+        c = jnp.sum(jnp.stack([1.0 - w, w], axis=-1)[..., None] * nodes, axis=-2)
     else:
         c_s = (1.0 - w)[..., None, None] * cs[i] + w[..., None, None] * cs[i + 1]  # (..., 3, 4)
         c = jnp.sum(weights[..., :, None] * c_s, axis=-2)

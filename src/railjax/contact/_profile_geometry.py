@@ -402,13 +402,20 @@ def _hermite(t):
     return (2 * t3 - 3 * t2 + 1, -2 * t3 + 3 * t2, t3 - 2 * t2 + t, t3 - t2)
 
 
+def _hermite_slope(t):
+    """d/dt of `_hermite`'s four basis functions."""
+    t2 = t * t
+    return (6 * t2 - 6 * t, -6 * t2 + 6 * t, 3 * t2 - 4 * t + 1, 3 * t2 - 2 * t)
+
+
 def _cell(x, x0, h, n):
-    """Cell index and local coordinate of x on a uniform grid, clamped to the grid."""
+    """Cell index, local coordinate in [0, 1] and whether x lies on the grid (not clamped), for
+    x on a uniform grid of n nodes from x0 with spacing h, clamped to the grid."""
     # clamp x itself (not the local coordinate): jnp.clip splits the gradient at a tie, and a
     # query exactly on a node would get half the slope
     r = (jnp.clip(x, x0, x0 + h * (n - 1)) - x0) / h
     i = jnp.clip(jnp.floor(r), 0, n - 2).astype(jnp.int32)
-    return i, r - i
+    return i, r - i, (x >= x0) & (x <= x0 + h * (n - 1))
 
 
 def _hermite_coefficients(fields: np.ndarray, y_step: float, gauge_step: float) -> np.ndarray:
@@ -603,42 +610,44 @@ class ProfileGeometry(AbstractContactGeometry):
         onehot = lambda idx: jnp.arange(n) == idx[..., None]  # noqa: E731
         return w + onehot(k) * (1 - t)[..., None] + onehot(k + 1) * t[..., None]
 
-    def _locate(self, u, gauge):
-        """Cell indices (i along u, j along G) of the queries, u and G broadcast together."""
+    def _patch(self, table, u, gauge, inclination, rates=None):
+        """Bicubic Hermite value of every field of `table` at (u, G), linear between
+        inclinations: (..., F). With rates = (du/dt, dG/dt), also the fields' rates (the
+        derivative of the same patch, zero where u or G is clamped to the table): a pair.
+
+        The 16 weights of the four corners' (value, d/dy, d/dG, d2/dydG), with their rates, and
+        one reduction over them: XLA:CPU computes a reduction once, where it copies a sum of
+        products written out term by term into every consumer of the fields
+        (benchmarks/README.md, "Where a step's time goes")."""
         u = jnp.asarray(u, dtype=float)
         g = jnp.asarray(self.nominal_gauge if gauge is None else gauge, dtype=float)
         u, g = jnp.broadcast_arrays(u, g)
-        n_g, n_y = self.coefficients.shape[1:3]
-        i, _ = _cell(u, self.y0, self.y_step, n_y)
-        j, _ = _cell(g, self.gauge0, self.gauge_step, n_g)
-        return u, g, i, j
-
-    def _patch(self, table, u, g, i, j, inclination):
-        """Bicubic Hermite value of every field of `table` at (u, G) in the cells (i, j), linear
-        between inclinations. Differentiable in u and G (the cell indices carry no tangent)."""
-        t = (jnp.clip(u, self.y0, self.y0 + self.y_step * (table.shape[2] - 1)) - self.y0) / self.y_step - i
-        s = (jnp.clip(g, self.gauge0, self.gauge0 + self.gauge_step * (table.shape[1] - 1)) - self.gauge0) / self.gauge_step - j
+        n_g, n_y = table.shape[1:3]
+        i, t, in_u = _cell(u, self.y0, self.y_step, n_y)
+        j, s, in_g = _cell(g, self.gauge0, self.gauge_step, n_g)
         ht, hs = _hermite(t), _hermite(s)
-        # the 16 weights of the four corners' (value, d/dy, d/dG, d2/dydG) and one reduction over
-        # them: XLA:CPU computes a reduction once, where it copies a sum of products written
-        # out term by term into every consumer of the fields (measured: benchmarks/contact_tiers.py)
-        weights, corners = [], []
-        for a in (0, 1):
-            for b in (0, 1):
-                corners.append(table[:, j + b, i + a])  # (n_i, ..., 4, fields)
-                weights += [ht[a] * hs[b], ht[2 + a] * hs[b], ht[a] * hs[2 + b], ht[2 + a] * hs[2 + b]]
-        out = jnp.sum(jnp.stack(weights, axis=-1)[..., None] * jnp.concatenate(corners, axis=-2), axis=-2)
-        weights = self._weights(inclination)
-        return out[0] if weights is None else jnp.einsum("...i,i...c->...c", weights, out)
-
-    def _lookup(self, table, u, gauge, inclination):
-        """Bicubic Hermite value of every field of `table` at (u, G), linear between inclinations."""
-        u, g, i, j = self._locate(u, gauge)
-        return self._patch(table, u, g, i, j, inclination)
+        # weights in the order of `corners`: corner (a, b), then (value, d/dy, d/dG, d2/dydG)
+        value = [w for a in (0, 1) for b in (0, 1)
+                 for w in (ht[a] * hs[b], ht[2 + a] * hs[b], ht[a] * hs[2 + b], ht[2 + a] * hs[2 + b])]
+        weights = [jnp.stack(value, axis=-1)]
+        if rates is not None:  # d/dt of each weight: the basis slopes times the local coordinates' rates
+            dt = jnp.where(in_u, rates[0] / self.y_step, 0.0)
+            ds = jnp.where(in_g, rates[1] / self.gauge_step, 0.0)
+            dht, dhs = _hermite_slope(t), _hermite_slope(s)
+            rate = [w for a in (0, 1) for b in (0, 1) for w in (
+                dht[a] * hs[b] * dt + ht[a] * dhs[b] * ds, dht[2 + a] * hs[b] * dt + ht[2 + a] * dhs[b] * ds,
+                dht[a] * hs[2 + b] * dt + ht[a] * dhs[2 + b] * ds, dht[2 + a] * hs[2 + b] * dt + ht[2 + a] * dhs[2 + b] * ds)]
+            weights.append(jnp.stack(rate, axis=-1))
+        w = jnp.stack(weights, axis=-1)  # (..., 16, outputs)
+        corners = jnp.concatenate([table[:, j + b, i + a] for a in (0, 1) for b in (0, 1)], axis=-2)  # (n_i, ..., 16, F)
+        out = jnp.sum(w[..., None] * corners[..., None, :], axis=-3)  # (n_i, ..., outputs, F)
+        incl = self._weights(inclination)
+        out = out[0] if incl is None else jnp.einsum("...i,i...oc->...oc", incl, out)
+        return (out[..., 0, :], out[..., 1, :]) if rates is not None else out[..., 0, :]
 
     def motion(self, u, gauge=None, inclination=None) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
         """Wheelset roll (rad) and rise (m) at lateral displacement u (m) on gauge G (m)."""
-        f = self._lookup(self.coefficients, u, gauge, inclination)
+        f = self._patch(self.coefficients, u, gauge, inclination)
         return f[..., 8], f[..., 9]
 
     @staticmethod
@@ -653,15 +662,13 @@ class ProfileGeometry(AbstractContactGeometry):
         """What the equations of motion need at lateral displacement u (m) on gauge G (m):
         delta_r, gamma, roll, rise and each contact's Hertz shape (kalker_abscissa,
         hertz_area); the detail fields (curvatures, contact positions) are None."""
-        return self._running_points(self._lookup(self.coefficients, u, gauge, inclination))
+        return self._running_points(self._patch(self.coefficients, u, gauge, inclination))
 
     def running_with_rates(self, u, gauge, inclination, u_rate, gauge_rate) -> tuple[ContactPoints, tuple]:
         """`running` and the rates of roll (rad/s) and rise (m/s) for the rates u_rate (m/s) and
         gauge_rate (m/s, dG/dt) of u and G: one table lookup, the rates the derivative of the
-        same bicubic patch (forward mode, only the two motion fields' tangents are kept)."""
-        u, g, i, j = self._locate(u, gauge)
-        du, dg = jnp.broadcast_arrays(jnp.asarray(u_rate, dtype=float), jnp.asarray(gauge_rate, dtype=float))
-        f, df = jax.jvp(lambda uu, gg: self._patch(self.coefficients, uu, gg, i, j, inclination), (u, g), (du, dg))
+        same bicubic patch."""
+        f, df = self._patch(self.coefficients, u, gauge, inclination, rates=(u_rate, gauge_rate))
         return self._running_points(f), (df[..., 8], df[..., 9])
 
     def __call__(self, u, gauge=None, inclination=None) -> ContactPoints:
@@ -671,7 +678,7 @@ class ProfileGeometry(AbstractContactGeometry):
         Returns `ContactPoints` (see `_geometry.py`): delta_r, gamma, roll, rise,
         wheel_curvature, rail_curvature, contact_lateral, kalker_abscissa, hertz_area.
         """
-        d = self._lookup(self.detail, u, gauge, inclination)
+        d = self._patch(self.detail, u, gauge, inclination)
         return self.running(u, gauge, inclination)._replace(
             contact_lateral=d[..., 0:2], wheel_curvature=d[..., 2:4], rail_curvature=d[..., 4:6])
 
@@ -682,7 +689,7 @@ class ProfileGeometry(AbstractContactGeometry):
         a positive magnitude. Cubic Hermite (PCHIP slopes) in G: C1 for gradients.
         """
         g = jnp.asarray(self.nominal_gauge if gauge is None else gauge, dtype=float)
-        j, s = _cell(g, self.gauge0, self.gauge_step, self.two_point.shape[1])
+        j, s, _ = _cell(g, self.gauge0, self.gauge_step, self.two_point.shape[1])
         h = _hermite(s)
         w = jnp.stack([h[0], h[2], h[1], h[3]], axis=-1)  # weights of (value, slope) at j, then at j + 1
         c = jnp.concatenate([self.two_point[:, j], self.two_point[:, j + 1]], axis=-2)  # (n_i, ..., 4, 2)

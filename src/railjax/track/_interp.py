@@ -60,7 +60,8 @@ class Stencil(NamedTuple):
     interval index i with t = s - i in [0, 1], and the rows (i - 1, i, i + 1, i + 2) of its
     four-sample stencil, clamped to the data (the first / last sample repeated beyond it).
     One stencil serves every field sampled on the grid (`Track.at` looks up eight).
-    `weights` (x.shape + (4, 6)): each sample's weight in each output of `_WEIGHTS` at t."""
+    `weights` (x.shape + (4, 6)): each sample's weight in each output of `_WEIGHTS` at t, the
+    derivatives per metre (zero outside the data, where the end value is held)."""
 
     s: Array
     inside: Array
@@ -74,33 +75,32 @@ class Stencil(NamedTuple):
 def stencil(n: int, x_start, dx, x) -> Stencil:
     s = (jnp.asarray(x) - x_start) / dx
     inside = (s >= 0.0) & (s <= n - 1)
-    s_c = jnp.clip(s, 0.0, n - 1 - 1e-12)
-    i = jnp.floor(s_c).astype(jnp.int32)
+    s_c = jnp.clip(s, 0.0, n - 1)
+    i = jnp.minimum(jnp.floor(s_c), n - 2).astype(jnp.int32)
     rows = (jnp.maximum(i - 1, 0), i, jnp.minimum(i + 1, n - 1), jnp.minimum(i + 2, n - 1))
-    t = s_c - i
+    t = s_c - i  # in [0, 1]; 0 before the data (f = the first sample), 1 beyond it (the last)
     tc = t[..., None, None]
     weights = jnp.asarray(_WEIGHTS[5], dtype=t.dtype)
     for power in range(4, -1, -1):  # Horner: ((c5 t + c4) t + ...) t + c0, every weight at once
         weights = weights * tc + _WEIGHTS[power]
-    return Stencil(s, inside, t, rows, n, dx, weights)
+    # per metre instead of per grid step; outside the data the value is held, its derivatives are 0
+    scale = jnp.where(inside[..., None], jnp.asarray([1.0, 1.0 / dx, 1.0 / dx**2] * 2, dtype=t.dtype), _HOLD)
+    return Stencil(s, inside, t, rows, n, dx, weights * scale[..., None, :])
+
+
+_HOLD = np.array([1.0, 0.0, 0.0] * 2)
 
 
 def _combine(values, st: Stencil, outputs: slice):
-    """The interpolant's (f, df/dt, d2f/dt2) of stacked fields (n, F): the four samples of the
-    stencil (one gather) weighted and summed in one reduction, x.shape + (3, F). One reduction,
-    not a sum written out term by term: XLA:CPU copies such a sum into every consumer of the
+    """The interpolant's (f, df/dx, d2f/dx2) of stacked fields (n, F): the four samples of the
+    stencil (one gather) weighted and summed in one reduction. One reduction, not a sum written
+    out term by term: XLA:CPU copies such a sum (and what follows it) into every consumer of the
     result, a reduction it computes once (benchmarks/README.md, "Where a step's time goes")."""
     rows = jnp.stack(st.rows, axis=-1)  # x.shape + (4,)
     p = values.at[rows].get(mode="promise_in_bounds")  # x.shape + (4, F); rows are clamped
     w = st.weights[..., outputs]  # x.shape + (4, 3)
-    return jnp.sum(w[..., None] * p[..., None, :], axis=-3)
-
-
-def _outside(values, st: Stencil, out):
-    s, inside = st.s[..., None], st.inside[..., None]
-    f, df, d2f = out[..., 0, :], out[..., 1, :], out[..., 2, :]
-    f = jnp.where(s < 0.0, values[0], jnp.where(s > st.n - 1, values[-1], f))
-    return f, jnp.where(inside, df / st.dx, 0.0), jnp.where(inside, d2f / st.dx**2, 0.0)
+    out = jnp.sum(w[..., None] * p[..., None, :], axis=-3)  # x.shape + (3, F)
+    return out[..., 0, :], out[..., 1, :], out[..., 2, :]
 
 
 def _columns(interpolate):
@@ -119,13 +119,13 @@ def _columns(interpolate):
 def cubic_at(values: Float[Array, "n *fields"], st: Stencil) -> tuple[Array, Array, Array]:
     """`hermite_uniform` on a precomputed `stencil`; values (n,) or several fields stacked as
     columns (n, F), each interpolated alike: results with x.shape (+ (F,))."""
-    return _outside(values, st, _combine(values, st, CUBIC))
+    return _combine(values, st, CUBIC)
 
 
 @_columns
 def quintic_at(values: Float[Array, "n *fields"], st: Stencil) -> tuple[Array, Array, Array]:
     """`hermite_uniform_c2` on a precomputed `stencil` (values as for `cubic_at`)."""
-    return _outside(values, st, _combine(values, st, QUINTIC))
+    return _combine(values, st, QUINTIC)
 
 
 def hermite_uniform(values: Float[Array, "n"], x_start, dx, x) -> tuple[Array, Array, Array]:

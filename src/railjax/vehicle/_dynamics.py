@@ -317,13 +317,14 @@ class VehicleDynamics(eqx.Module):
             ))
         else:
             reference = self.creep_reference
-        # Hertz-Kalker coefficients follow the load (a, b ~ N^(1/3)); fixed ones stay fixed
+        # Hertz-Kalker coefficients follow the load (a, b ~ N^(1/3): f11, f22 ~ N^(2/3), f23 ~ N,
+        # f33 ~ N^(4/3)); fixed ones stay fixed. Powers of one cube root, not three pow calls.
+        cube = jnp.cbrt(ratio)
+        load_scaling = (cube * cube, cube * cube, ratio, ratio * cube)
         coeff = CreepCoefficients(
             *(
-                f_ref if getattr(v, name) is not None else f_ref * ratio**power
-                for f_ref, name, power in zip(
-                    reference, ("f11", "f22", "f23", "f33"), (2.0 / 3.0, 2.0 / 3.0, 1.0, 4.0 / 3.0)
-                )
+                f_ref if getattr(v, name) is not None else f_ref * scaling
+                for f_ref, name, scaling in zip(reference, ("f11", "f22", "f23", "f33"), load_scaling)
             )
         )
         forces = linear_creep_forces(creep, coeff)
