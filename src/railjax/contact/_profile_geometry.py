@@ -639,7 +639,9 @@ class ProfileGeometry(AbstractContactGeometry):
                 dht[a] * hs[2 + b] * dt + ht[a] * dhs[2 + b] * ds, dht[2 + a] * hs[2 + b] * dt + ht[2 + a] * dhs[2 + b] * ds)]
             weights.append(jnp.stack(rate, axis=-1))
         w = jnp.stack(weights, axis=-1)  # (..., 16, outputs)
-        corners = jnp.concatenate([table[:, j + b, i + a] for a in (0, 1) for b in (0, 1)], axis=-2)  # (n_i, ..., 16, F)
+        # the four corners (a, b) = (0, 0), (0, 1), (1, 0), (1, 1) in one gather: (n_i, ..., 4, 4, F)
+        corners = table[:, j[..., None] + np.array([0, 1, 0, 1]), i[..., None] + np.array([0, 0, 1, 1])]
+        corners = corners.reshape(corners.shape[:-3] + (16, corners.shape[-1]))  # (n_i, ..., 16, F)
         out = jnp.sum(w[..., None] * corners[..., None, :], axis=-3)  # (n_i, ..., outputs, F)
         incl = self._weights(inclination)
         out = out[0] if incl is None else jnp.einsum("...i,i...oc->...oc", incl, out)
