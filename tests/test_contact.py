@@ -13,7 +13,9 @@ from railjax.contact import (
     elliptic_ke,
     flange_force,
     flange_margin,
+    at_load,
     hertz_ellipse,
+    hertz_kalker_coefficients,
     kalker_coefficients,
     saturate,
     vermeulen_johnson_factor,
@@ -58,6 +60,19 @@ def test_hertz_axes_scale_with_cube_root_of_load():
     e1 = hertz_ellipse(1e4, 2.3, 3.3, 2.1e11, 0.28)
     e8 = hertz_ellipse(8e4, 2.3, 3.3, 2.1e11, 0.28)
     assert float(e8.a / e1.a) == pytest.approx(2.0, rel=1e-12)
+
+
+def test_creep_coefficients_at_another_load_equal_hertz_kalker_solved_there():
+    """`at_load` (the equations of motion's load scaling) against Hertz-Kalker solved anew at the
+    other load: Hertz's axes grow as N^(1/3) at a fixed shape and Kalker's C_ij depend on the
+    shape only (Kalker 1967; Johnson 1985 sec. 4.2), so the two agree to roundoff."""
+    r, curvature, E, nu = 0.43, 0.89, 2.1e11, 0.28
+    base = hertz_kalker_coefficients(5.0e4, r, curvature, E, nu)
+    for n in (1.0e3, 3.7e4, 1.2e5):
+        want = hertz_kalker_coefficients(n, r, curvature, E, nu)
+        got = at_load(base, n / 5.0e4)
+        for g, w in zip(got, want):
+            assert float(g) == pytest.approx(float(w), rel=1e-12)
 
 
 def test_axis_ratio_gradient_matches_finite_difference():

@@ -298,6 +298,23 @@ def test_profile_geometry_gradients_match_finite_differences(geometry):
     assert 0.3 < float(tp) < 0.7  # the onset moves with about half the gauge widening
 
 
+def test_roll_and_rise_rates_are_the_chain_rule_of_the_interpolated_values(geometry):
+    """`running_with_rates` gives the rates of roll and rise from the patch's own derivative:
+    they must equal d/dt roll(u(t), G(t)) = (d roll/du) u' + (d roll/dG) G' by central
+    differences of the values (chain rule), on and off nodes, and vanish where u is clamped."""
+    for u0, g0, ud, gd in ((3.13e-3, 1.4353, 0.21, 0.04), (-2.2e-3, 1.430, -0.35, 0.013), (6.05e-3, 1.4356, 0.05, -0.02)):
+        _, (roll_rate, rise_rate) = geometry.running_with_rates(u0, g0, None, ud, gd)
+        h = 1e-7
+        plus = geometry.motion(u0 + h * ud, g0 + h * gd)
+        minus = geometry.motion(u0 - h * ud, g0 - h * gd)
+        for rate, p_, m_ in ((roll_rate, plus[0], minus[0]), (rise_rate, plus[1], minus[1])):
+            fd = (float(p_) - float(m_)) / (2 * h)
+            # rel 1e-4: on a node (-2.2 mm, 1.430 m) the patch is C1, not C2, so the difference is O(h)
+            assert float(rate) == pytest.approx(fd, rel=1e-4, abs=1e-14)
+    _, (roll_rate, rise_rate) = geometry.running_with_rates(0.5, 1.435, None, 0.3, 0.0)  # beyond the table: held
+    assert float(roll_rate) == 0.0 and float(rise_rate) == 0.0
+
+
 def test_profile_geometry_is_c1_across_the_flange_jump(geometry):
     """Through the jump to the flange (two-point onset ~6.2 mm at 1435 mm) the interpolated
     contact angle rises without overshoot to the flank's angle: its slope is continuous at the

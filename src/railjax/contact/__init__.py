@@ -11,6 +11,7 @@ from ._geometry import ConicalGeometry as ConicalGeometry, ContactPoints as Cont
 from ._hertz import HertzEllipse as HertzEllipse, ellipse_axis_ratio as ellipse_axis_ratio
 from ._hertz import elliptic_ke as elliptic_ke, hertz_ellipse as hertz_ellipse
 from ._hertz import HertzShape as HertzShape, hertz_shape as hertz_shape, reduced_modulus as reduced_modulus
+from ._kalker import at_load as at_load
 from ._kalker import hertz_kalker_coefficients as hertz_kalker_coefficients
 from ._kalker import kalker_coefficients as kalker_coefficients, kalker_table as kalker_table
 from ._kalker import creep_coefficients as creep_coefficients, kalker_abscissa as kalker_abscissa

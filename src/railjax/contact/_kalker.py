@@ -98,6 +98,15 @@ def creep_coefficients(normal_load, kalker_s, area_factor, youngs_modulus, poiss
     return CreepCoefficients(g * ab * c11, g * ab * c22, g * ab * jnp.sqrt(ab) * c23, g * ab * ab * c33)
 
 
+def at_load(reference: CreepCoefficients, load_ratio) -> CreepCoefficients:
+    """Hertz-Kalker coefficients at the load N = load_ratio N0 from those at N0: the contact's
+    semi-axes grow as N^(1/3) at a fixed shape (Hertz), so f11, f22 ~ N^(2/3), f23 ~ N,
+    f33 ~ N^(4/3) (module docstring); powers of one cube root, not three pow calls."""
+    cube = jnp.cbrt(load_ratio)
+    return CreepCoefficients(reference.f11 * cube * cube, reference.f22 * cube * cube, reference.f23 * load_ratio,
+                             reference.f33 * load_ratio * cube)
+
+
 def hertz_kalker_coefficients(normal_load, rolling_radius, transverse_curvature, youngs_modulus, poisson_ratio) -> CreepCoefficients:
     """Creep coefficients f_ij for one wheel from Hertz theory and Kalker's table.
 

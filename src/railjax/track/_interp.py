@@ -56,20 +56,18 @@ CUBIC, QUINTIC = slice(0, 3), slice(3, 6)
 
 
 class Stencil(NamedTuple):
-    """Where query points x fall on a uniform grid of n samples: s = (x - x_start) / dx, the
-    interval index i with t = s - i in [0, 1], and the rows (i - 1, i, i + 1, i + 2) of its
+    """Where query points x fall on a uniform grid of n samples: with s = (x - x_start) / dx, the
+    interval index i and t = s - i in [0, 1], the rows (i - 1, i, i + 1, i + 2) of its
     four-sample stencil, clamped to the data (the first / last sample repeated beyond it).
     One stencil serves every field sampled on the grid (`Track.at` looks up eight).
     `weights` (x.shape + (4, 6)): each sample's weight in each output of `_WEIGHTS` at t, the
     derivatives per metre (zero outside the data, where the end value is held)."""
 
-    s: Array
-    inside: Array
-    t: Array
     rows: tuple
-    n: int
-    dx: float
     weights: Array
+
+
+_HOLD = np.array([1.0, 0.0, 0.0] * 2)  # outside the data: the value held, its derivatives 0
 
 
 def stencil(n: int, x_start, dx, x) -> Stencil:
@@ -85,10 +83,7 @@ def stencil(n: int, x_start, dx, x) -> Stencil:
         weights = weights * tc + _WEIGHTS[power]
     # per metre instead of per grid step; outside the data the value is held, its derivatives are 0
     scale = jnp.where(inside[..., None], jnp.asarray([1.0, 1.0 / dx, 1.0 / dx**2] * 2, dtype=t.dtype), _HOLD)
-    return Stencil(s, inside, t, rows, n, dx, weights * scale[..., None, :])
-
-
-_HOLD = np.array([1.0, 0.0, 0.0] * 2)
+    return Stencil(rows, weights * scale[..., None, :])
 
 
 def _combine(values, st: Stencil, outputs: slice):

@@ -33,6 +33,7 @@ from jaxtyping import Array, Float
 
 from ..contact import (
     ConicalGeometry,
+    at_load,
     CreepCoefficients,
     ProfileGeometry,
     creep_coefficients,
@@ -317,16 +318,11 @@ class VehicleDynamics(eqx.Module):
             ))
         else:
             reference = self.creep_reference
-        # Hertz-Kalker coefficients follow the load (a, b ~ N^(1/3): f11, f22 ~ N^(2/3), f23 ~ N,
-        # f33 ~ N^(4/3)); fixed ones stay fixed. Powers of one cube root, not three pow calls.
-        cube = jnp.cbrt(ratio)
-        load_scaling = (cube * cube, cube * cube, ratio, ratio * cube)
-        coeff = CreepCoefficients(
-            *(
-                f_ref if getattr(v, name) is not None else f_ref * scaling
-                for f_ref, name, scaling in zip(reference, ("f11", "f22", "f23", "f33"), load_scaling)
-            )
-        )
+        # Hertz-Kalker coefficients follow the load (`at_load`); fixed ones stay fixed
+        coeff = CreepCoefficients(*(
+            f_ref if getattr(v, name) is not None else f_load
+            for f_ref, f_load, name in zip(reference, at_load(reference, ratio), ("f11", "f22", "f23", "f33"))
+        ))
         forces = linear_creep_forces(creep, coeff)
         if self.creep_law == "vermeulen_johnson":
             forces = saturate(forces, contact_normal, v.friction_coefficient)
