@@ -20,13 +20,17 @@ if __name__ == "__main__":
     import railjax
     from railjax import distributed
 
+    if os.environ.get("RAILJAX_WORKER_PRECISION") == "float32":  # as `railjax sts --precision float32`
+        jax.config.update("jax_enable_x64", False)
+
     if len(sys.argv) > 4:
         distributed.initialize(sys.argv[4], int(sys.argv[5]), int(sys.argv[6]))
     sys.path.insert(0, os.path.dirname(__file__))
     from _cases import SPEED, small_case
 
-    vehicle, track, generator = small_case()
+    vehicle, track, generator = small_case(draw_float32=os.environ.get("RAILJAX_WORKER_DRAW32") == "1")
     r = railjax.monte_carlo(vehicle, track, [SPEED, 1.2 * SPEED], n, jax.random.key(0), batch_size=batch,
                             generator=generator, progress=False, n_save=201)
     np.savez(out, min_margin=r.min_margin, status=r.status, margin_trace=r.margin_trace, p_stable=r.p_stable,
-             devices=r.settings["devices"], processes=r.settings["processes"], local_devices=jax.local_device_count())
+             devices=r.settings["devices"], processes=r.settings["processes"], local_devices=jax.local_device_count(),
+             dtype=str(r.min_margin.dtype), x64=r.provenance["x64"])

@@ -177,8 +177,12 @@ def test_failed_lane_does_not_poison_the_others(straight):
     v = railjax.Vehicle.default("wheelset")
     y0s = jnp.array([1e-3, jnp.nan, 2e-3])
 
+    # a NaN state makes diffrax's step size NaN, which dtmin does not catch: that lane runs to
+    # max_steps (200000 by default, 40 s here); 20000 is ten times what the good lanes take
+    options = railjax.SolverOptions(max_steps=20_000)
+
     def run(a):
-        return railjax.simulate(v, straight, 30.0, duration=0.5, initial_lateral=a, n_save=51)
+        return railjax.simulate(v, straight, 30.0, duration=0.5, initial_lateral=a, n_save=51, options=options)
 
     batch = jax.vmap(run)(y0s)
     status = np.asarray(batch.status)

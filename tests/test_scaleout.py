@@ -85,6 +85,32 @@ def test_results_agree_to_roundoff_on_one_two_three_devices_and_any_batch(tmp_pa
     np.testing.assert_allclose(base["min_margin"][:, :6], reference.min_margin, rtol=0, atol=1e-15)
 
 
+@pytest.mark.slow  # a subprocess compiling its own (float32) kernel, and a float64 one here
+def test_float32_run_agrees_with_float64_within_the_solver_tolerance(tmp_path):
+    # issue 14: the float32 Monte-Carlo path (`railjax sts --precision float32`), on the same
+    # tracks (deviates drawn in float32 in both runs: `IndependentNormalGauge(draw_float32=True)`). float32 carries
+    # 24 bits (6e-8 relative): a margin of a few mm is a difference of gauge-sized quantities
+    # (1.4 m, 1e-7 m resolution), and each of the solver's steps may err by its tolerance
+    # (atol 1e-7 m, rtol 1e-4), so the two precisions' minima may part by micrometres, not more:
+    # held to 5 um (benchmarks/float32.py measures the default coach and turnout), every
+    # realisation's status equal and every verdict equal where the margin is not within 5 um of 0.
+    vehicle, track, generator = small_case(draw_float32=True)
+    base = railjax.monte_carlo(vehicle, track, [SPEED, 1.2 * SPEED], 6, jax.random.key(0), batch_size=3,
+                               generator=generator, progress=False, n_save=201)
+    out = tmp_path / "f32.npz"
+    p = subprocess.run([sys.executable, str(WORKER), str(out), "6", "3"],
+                       env=_env(RAILJAX_WORKER_PRECISION="float32", RAILJAX_WORKER_DRAW32="1", JAX_NUM_CPU_DEVICES="1"),
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stdout + p.stderr
+    r = np.load(out)
+    assert str(r["dtype"]) == "float32" and not bool(r["x64"]) and base.provenance["x64"]
+    np.testing.assert_array_equal(r["status"], base.status)
+    np.testing.assert_allclose(r["min_margin"], base.min_margin, rtol=0, atol=5e-6)
+    clear = np.abs(base.min_margin) > 5e-6
+    np.testing.assert_array_equal((r["min_margin"] >= 0)[clear], (base.min_margin >= 0)[clear])
+    assert np.abs(r["min_margin"] - base.min_margin).max() > 0  # it did run in another precision
+
+
 def test_importing_railjax_uses_every_core_unless_told(tmp_path):
     code = "import railjax, jax; print(jax.local_device_count())"
     run = lambda **e: subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,  # noqa: E731

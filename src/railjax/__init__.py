@@ -1,8 +1,9 @@
 """railjax: differentiable railway-vehicle dynamics on JAX.
 
 Importing railjax enables JAX's float64 mode (`jax_enable_x64`): the model mixes positions of
-100 m with displacements of micrometres and stiffnesses of 1e8 N/m. Pass float32 arrays
-explicitly to run in single precision.
+100 m with displacements of micrometres and stiffnesses of 1e8 N/m. For single precision switch
+it off after the import and before building anything (`jax.config.update("jax_enable_x64",
+False)`; what `railjax sts --precision float32` does; benchmarks/float32.py states its error).
 
 It also makes one XLA CPU device of every core the process may run on, so that the Monte Carlo
 uses them all (`railjax.distributed.use_all_cores`); set JAX_NUM_CPU_DEVICES to choose.

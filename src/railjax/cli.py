@@ -136,6 +136,11 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--vehicle", type=Path, default=None, help="vehicle parameter TOML (default: built-in K&KA 2021 coach)")
     t.add_argument("--track", default="turnout", help="'turnout' or a CSV file of track data (e.g. a measured turnout)")
     t.add_argument("--contact", choices=("conical", "profile"), default="profile", help="contact tier: profile (S1002 on 60E1 1:40 at the local gauge: each realisation's gauge acts on the contact geometry and on where two-point contact begins) or conical (the vehicle's equivalent conicity, dead-band flange spring: the gauge enters only the flangeway clearance)")
+    t.add_argument("--precision", choices=("float64", "float32"), default="float64",
+                   help="floating-point precision of the whole run. float32 draws its own gauge realisations (another "
+                   "sample of the same distribution) and, on the same tracks, moves the minimum margins by up to about 50 um "
+                   "on the default coach and turnout for 1.3x the speed on this project's 2-core CPU (benchmarks/float32.py). "
+                   "Recorded as x64 in results.json; a checkpoint of the other precision is refused")
     t.add_argument("--no-figures", action="store_true", help="skip the figures")
     t.add_argument("--no-traces", action="store_true",
                    help="keep only the per-realisation minima and status (no margin / displacement traces: no pointwise "
@@ -477,8 +482,22 @@ def cmd_sts(args) -> int:
     if args.track == "straight":
         raise CliError("--track straight has no turnout region for the gauge realisations; use 'turnout' or a CSV file.")
     check_out(args.out)
-    _start_distributed(args)  # before any other JAX computation
     import jax
+
+    x64 = bool(jax.config.jax_enable_x64)
+    if args.precision == "float32":  # before anything is built: every array of the run is then float32
+        jax.config.update("jax_enable_x64", False)
+    try:
+        return _sts_run(args)
+    finally:  # main() called in a Python process (e.g. a test) gets its precision back
+        jax.config.update("jax_enable_x64", x64)
+
+
+def _sts_run(args) -> int:
+    """`cmd_sts` once its options are checked and the precision is set."""
+    import jax
+
+    _start_distributed(args)  # before any other JAX computation
 
     from . import monte_carlo
     from ._checkpoint import RunLock

@@ -580,7 +580,7 @@ def _is_prng_key(key) -> bool:
 def _generator_parameters(generator) -> dict:
     out = {"region_m": list(generator.region), "taper_m": generator.taper}
     if isinstance(generator, IndependentNormalGauge):
-        out.update(std_m=float(np.asarray(generator.std)), spacing_m=generator.spacing)
+        out.update(std_m=float(np.asarray(generator.std)), spacing_m=generator.spacing, draw_float32=generator.draw_float32)
     elif hasattr(generator, "std"):
         out.update(std_m=float(np.asarray(generator.std)))
     return out

@@ -48,6 +48,7 @@ import math
 from typing import NamedTuple
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
@@ -584,7 +585,8 @@ class ProfileGeometry(AbstractContactGeometry):
     def default(inclination: float | tuple = 1 / 40) -> "ProfileGeometry":
         """S1002 on 60E1 at the given inclination(s), gauges 1.425-1.460 m, |u| <= 12 mm (cached)."""
         incl = tuple(sorted(float(i) for i in np.atleast_1d(inclination)))
-        return _default_geometry(incl if len(incl) > 1 else incl[0])
+        # cached per precision too: tables built under float32 (`railjax sts --precision float32`) hold float32 arrays
+        return _default_geometry(incl if len(incl) > 1 else incl[0], bool(jax.config.jax_enable_x64))
 
     @property
     def varies_with_inclination(self) -> bool:
@@ -716,5 +718,5 @@ class ProfileGeometry(AbstractContactGeometry):
 
 
 @functools.cache
-def _default_geometry(inclination: float | tuple) -> ProfileGeometry:
+def _default_geometry(inclination: float | tuple, x64: bool) -> ProfileGeometry:
     return ProfileGeometry.build(inclination=inclination)

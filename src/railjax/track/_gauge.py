@@ -83,11 +83,16 @@ class IndependentNormalGauge(AbstractGaugeGenerator):
     """The paper's generator: i.i.d. N(0, std^2) deviations at nodes `spacing` m apart.
 
     **Arguments:** std (m; default `CALIBRATED_GAUGE_STD`), spacing (m, static; default the
-    0.6 m sleeper spacing), region (m; default the turnout, 0-70 m), taper (m).
+    0.6 m sleeper spacing), region (m; default the turnout, 0-70 m), taper (m), draw_float32
+    (static; default False): draw the normal deviates in float32 whatever JAX's precision, so
+    that a float64 and a float32 run (`railjax sts --precision float32`) integrate the same
+    tracks (`jax.random.normal` draws other numbers in float32 than in float64; by default each
+    precision draws its own, a different sample of the same distribution).
     """
 
     std: Float[Array, ""] = eqx.field(converter=lambda v: jnp.asarray(v, dtype=float), default=CALIBRATED_GAUGE_STD)
     spacing: float = eqx.field(static=True, default=0.6)
+    draw_float32: bool = eqx.field(static=True, default=False)
 
     def __check_init__(self):
         check_scalar("std", self.std, "nonnegative")
@@ -97,7 +102,8 @@ class IndependentNormalGauge(AbstractGaugeGenerator):
     def deviation(self, key, x):
         start, end = self.region
         n_nodes = int(math.floor((end - start) / self.spacing)) + 1
-        values = self.std * jax.random.normal(key, (n_nodes,))
+        draw = jax.random.normal(key, (n_nodes,), dtype=jnp.float32 if self.draw_float32 else float)
+        values = self.std * draw.astype(self.std.dtype)
         dg, _, _ = hermite_uniform(values, start, self.spacing, x)  # C1 between the nodes
         return dg * _taper(x, start, end, self.taper)
 
