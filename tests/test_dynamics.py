@@ -178,8 +178,8 @@ def test_failed_lane_does_not_poison_the_others(straight):
     y0s = jnp.array([1e-3, jnp.nan, 2e-3])
 
     # a NaN state makes diffrax's step size NaN, which dtmin does not catch: that lane runs to
-    # max_steps (200000 by default, 40 s here); 20000 is ten times what the good lanes take
-    options = railjax.SolverOptions(max_steps=20_000)
+    # max_steps (200000 by default, 40 s here); 2000 is 16 times the 120 steps the good lanes take
+    options = railjax.SolverOptions(max_steps=2_000)
 
     def run(a):
         return railjax.simulate(v, straight, 30.0, duration=0.5, initial_lateral=a, n_save=51, options=options)
