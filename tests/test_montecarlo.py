@@ -9,7 +9,7 @@ import pytest
 from scipy import stats
 
 import railjax
-from railjax.montecarlo import sts_from_margins
+from railjax.montecarlo import sts_from_margins, undecided_bounds
 from railjax.simulate import STATUS_SOLVER_FAILURE
 from railjax.stability import pointwise_estimate, smooth_sts_probability
 from railjax.track import AbstractGaugeGenerator, IndependentNormalGauge
@@ -92,6 +92,30 @@ def test_sts_estimator_on_synthetic_margins_with_known_probability():
     assert lo < p_true < hi
     assert p == pytest.approx(p_true, abs=4 * math.sqrt(p_true * (1 - p_true) / m.size))
     assert failures == 0 and n_valid == m.size
+
+
+def test_undecided_bounds_hold_every_p_sts_that_perturbations_below_the_band_can_give():
+    # issue 14: where bit-for-bit identity across device counts is out of reach, P_STS must be
+    # provably unaffected: every perturbation of the minima by less than the band gives a P_STS
+    # inside [p_low, p_high], and with no undecided realisation it gives exactly P_STS
+    # (a property of the definition, checked on random perturbations; failures stay failures)
+    rng = np.random.default_rng(3)
+    band = 5e-6
+    m = rng.normal(2e-5, 3e-5, 400)
+    status = np.where(rng.random(400) < 0.05, 1, 0)
+    for policy in ("unstable", "exclude"):
+        p, *_ = sts_from_margins(m, status, policy)
+        n_near, lo, hi = undecided_bounds(m, status, policy, band)
+        assert n_near == int(((np.abs(m) < band) & (status == 0)).sum()) > 0 and lo < p < hi
+        seen = [sts_from_margins(m + rng.uniform(-band, band, m.size) * 0.999, status, policy)[0] for _ in range(300)]
+        assert lo <= min(seen) and max(seen) <= hi and min(seen) < p < max(seen)
+        clear = np.where(np.abs(m) < band, np.sign(m + 1e-30) * 2 * band, m)  # nothing near 0
+        assert undecided_bounds(clear, status, policy, band)[0] == 0
+        p_clear = sts_from_margins(clear, status, policy)[0]
+        assert all(sts_from_margins(clear + rng.uniform(-band, band, m.size) * 0.999, status, policy)[0] == p_clear
+                   for _ in range(50))
+    with pytest.raises(ValueError, match="band = -1"):
+        undecided_bounds(m, status, band=-1.0)
 
 
 def test_clopper_pearson_interval_covers_at_least_95_percent():

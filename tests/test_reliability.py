@@ -183,7 +183,8 @@ def test_item1_a_speed_without_valid_realisation_keeps_the_others(finished_run, 
     rows = no_json_constants((out / "results.json").read_text())["results"]
     assert rows[0]["status"] == "ok" and rows[0]["p_stable"] == float(r.p_stable[0])
     assert rows[1] == {"speed_kmh": 0.5, "status": "no valid realisation", "p_stable": None, "ci_low": None,
-                       "ci_high": None, "n": 4, "failures": 4}
+                       "ci_high": None, "n": 4, "failures": 4, "undecided": 0, "p_stable_undecided_low": None,
+                       "p_stable_undecided_high": None}
     assert "| 0 | 4 | — | — |" in table and (out / "table.csv").read_text().count("no valid realisation") == 1
     ds = xr.open_dataset(out / "results.nc")
     assert ds["failures"].values.tolist() == [0, 4] and np.isnan(ds["p_stable"].values[1])

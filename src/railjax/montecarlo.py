@@ -180,6 +180,15 @@ def _chunk_kernel(vehicle, turnout, generator, key, indices, speed, duration, n_
     return sharded(dynamic, indices)
 
 
+UNDECIDED_BAND = 5.0e-6
+"""m: a realisation whose minimum margin lies within this distance of 0 is counted as
+"undecided" beside P_STS (`undecided_bounds`): its verdict could turn under perturbations of that
+size. Measured (issue 14): the device count moves minima by 1 ulp (1e-16 m) and the chunk size by
+up to 1.7 um on the coach (benchmarks/levers.py), both from XLA compiling the program
+differently (benchmarks/README.md, "Device count"); 5 um covers them. float32 moves them further
+(tens of um, benchmarks/float32.py): give a wider band there."""
+
+
 @dataclasses.dataclass(frozen=True)
 class StsResult:
     """Monte Carlo result (SI units; S speeds, n realisations, W wheelsets, T trace points).
@@ -267,9 +276,33 @@ class StsResult:
         m = self.margin_trace[speed_index][ok]  # (n_ok, T, W)
         return m[:, inside]
 
+    def undecided(self, speed_index: int, band: float = UNDECIDED_BAND) -> tuple[int, float, float]:
+        """At one speed: (realisations within `band` m of leaving Omega, P_STS with all of them
+        unstable, with all of them stable) (`undecided_bounds`)."""
+        return undecided_bounds(self.min_margin[speed_index], self.status[speed_index], self.failure_policy, band)
+
     def failure_messages(self, speed_index: int) -> dict[str, int]:
         codes, counts = np.unique(self.status[speed_index], return_counts=True)
         return {STATUS_MESSAGES[int(c)]: int(k) for c, k in zip(codes, counts)}
+
+
+def undecided_bounds(min_margin, status, failure_policy: str = "unstable", band: float = UNDECIDED_BAND):
+    """How far P_STS could move if every minimum margin moved by less than `band` (m):
+    (n_undecided, p_low, p_high), n_undecided the ok realisations with |min margin| < band,
+    p_low = P_STS with all of them counted as leaving Omega, p_high = with all of them stable.
+    n_undecided = 0 certifies that no perturbation below `band` (device count, chunk size,
+    roundoff) changes P_STS; NaN bounds where P is undefined (`sts_from_margins`)."""
+    if not (math.isfinite(band) and band >= 0):
+        raise ValueError(f"band = {band!r} m is not allowed; it must be finite and >= 0.")
+    p, _, n_stable, n_valid, failures = sts_from_margins(min_margin, status, failure_policy)
+    min_margin = np.asarray(min_margin)
+    ok = np.asarray(status) == STATUS_OK
+    near = ok & (np.abs(min_margin) < band)
+    n_near = int(near.sum())
+    if math.isnan(p):
+        return n_near, math.nan, math.nan
+    near_stable = int((near & (min_margin >= 0)).sum())
+    return n_near, (n_stable - near_stable) / n_valid, (n_stable + n_near - near_stable) / n_valid
 
 
 def sts_from_margins(min_margin, status, failure_policy: str = "unstable"):

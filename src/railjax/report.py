@@ -49,6 +49,10 @@ def summary_rows(result, *, with_pointwise: bool = True) -> list[dict]:
             "ci_low": _finite_or_none(result.ci[i, 0]) if valid else None,
             "ci_high": _finite_or_none(result.ci[i, 1]) if valid else None,
             "failures": int(result.failures[i]),
+            # realisations within UNDECIDED_BAND of leaving Omega, and P_STS were they all to turn
+            "undecided": result.undecided(i)[0],
+            "p_stable_undecided_low": _finite_or_none(result.undecided(i)[1]) if valid else None,
+            "p_stable_undecided_high": _finite_or_none(result.undecided(i)[2]) if valid else None,
             "min_margin_mean_mm": float(m_to_mm(np.mean(np.asarray(result.min_margin[i])[ok]))) if valid else None,
         }
         # beside P_STS (MODEL.md section 6): running-rail two-point contact and check-rail guidance
@@ -121,8 +125,10 @@ def write_tables(rows, out: Path) -> None:
 
 
 def write_results_json(result, vehicle, turnout, out: Path, *, seed: int, extra: dict | None = None) -> Path:
-    """results.json: per speed (speed_kmh, status, p_stable, ci_low, ci_high, n, failures; P and
-    its interval null where no realisation is valid), settings, railjax version, every vehicle
+    """results.json: per speed (speed_kmh, status, p_stable, ci_low, ci_high, n, failures;
+    undecided: the realisations within `UNDECIDED_BAND` of leaving Omega, and
+    p_stable_undecided_low / _high: P_STS were they all unstable / all stable; P, its interval and bounds null where no
+    realisation is valid), settings, railjax version, every vehicle
     parameter and the run's provenance (`StsResult.provenance`). Strict JSON, written atomically."""
     import railjax
 
@@ -133,7 +139,9 @@ def write_results_json(result, vehicle, turnout, out: Path, *, seed: int, extra:
         "jax_version": jax.__version__,
         "seed": seed,
         "results": [
-            {k: r[k] for k in ("speed_kmh", "status", "p_stable", "ci_low", "ci_high", "n", "failures")} for r in summary_rows(result, with_pointwise=False)
+            {k: r[k] for k in ("speed_kmh", "status", "p_stable", "ci_low", "ci_high", "n", "failures", "undecided",
+                                   "p_stable_undecided_low", "p_stable_undecided_high")}
+            for r in summary_rows(result, with_pointwise=False)
         ],
         "failure_policy": result.failure_policy,
         "settings": result.settings,
