@@ -205,6 +205,8 @@ def test_bad_monte_carlo_input(small_case):
         railjax.monte_carlo(vehicle, track, SPEED, 4, jax.random.key(0), batch_size=0)
     with pytest.raises(ValueError, match="'std' = -0.001 is negative"):
         IndependentNormalGauge(std=-1e-3)
+    with pytest.raises(ValueError, match="draw_float32 = 'yes' is not allowed; it must be True or False"):
+        IndependentNormalGauge(draw_float32="yes")
 
 
 def test_safety_maxima_of_a_realisation_equal_those_of_its_single_crossing(small_case):

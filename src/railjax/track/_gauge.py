@@ -98,6 +98,8 @@ class IndependentNormalGauge(AbstractGaugeGenerator):
         check_scalar("std", self.std, "nonnegative")
         if not (math.isfinite(self.spacing) and self.spacing > 0):
             raise ValueError(f"spacing = {self.spacing!r} m is not allowed; it must be > 0.")
+        if not isinstance(self.draw_float32, bool):
+            raise ValueError(f"draw_float32 = {self.draw_float32!r} is not allowed; it must be True or False.")
 
     def deviation(self, key, x):
         start, end = self.region
