@@ -53,6 +53,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from ..track._interp import cubic_hermite_basis
 from ._geometry import AbstractContactGeometry, ContactPoints
 from ._profiles import RailProfile, WheelProfile, rail_60e1, s1002
 
@@ -396,18 +397,6 @@ def _node_slopes(f: np.ndarray, h: float, axis: int) -> np.ndarray:
     return PchipInterpolator(x, f, axis=axis).derivative()(x)
 
 
-def _hermite(t):
-    """Cubic Hermite basis on [0, 1]: value at node 0, value at node 1, slope at 0, slope at 1."""
-    t2, t3 = t * t, t * t * t
-    return (2 * t3 - 3 * t2 + 1, -2 * t3 + 3 * t2, t3 - 2 * t2 + t, t3 - t2)
-
-
-def _hermite_slope(t):
-    """d/dt of `_hermite`'s four basis functions."""
-    t2 = t * t
-    return (6 * t2 - 6 * t, -6 * t2 + 6 * t, 3 * t2 - 4 * t + 1, 3 * t2 - 2 * t)
-
-
 def _cell(x, x0, h, n):
     """Cell index, local coordinate in [0, 1] and whether x lies on the grid (not clamped), for
     x on a uniform grid of n nodes from x0 with spacing h, clamped to the grid."""
@@ -626,19 +615,18 @@ class ProfileGeometry(AbstractContactGeometry):
         n_g, n_y = table.shape[1:3]
         i, t, in_u = _cell(u, self.y0, self.y_step, n_y)
         j, s, in_g = _cell(g, self.gauge0, self.gauge_step, n_g)
-        ht, hs = _hermite(t), _hermite(s)
+        # basis of corner a: its value ht[..., 2 a] and slope ht[..., 2 a + 1] (`cubic_hermite_basis`)
+        ht, hs = cubic_hermite_basis(t), cubic_hermite_basis(s)
         # weights in the order of `corners`: corner (a, b), then (value, d/dy, d/dG, d2/dydG)
-        value = [w for a in (0, 1) for b in (0, 1)
-                 for w in (ht[a] * hs[b], ht[2 + a] * hs[b], ht[a] * hs[2 + b], ht[2 + a] * hs[2 + b])]
-        weights = [jnp.stack(value, axis=-1)]
+        def products(bt, bs):
+            return [bt[..., 2 * a + p] * bs[..., 2 * b + q] for a in (0, 1) for b in (0, 1) for p, q in ((0, 0), (1, 0), (0, 1), (1, 1))]
+
+        weights = [jnp.stack(products(ht, hs), axis=-1)]
         if rates is not None:  # d/dt of each weight: the basis slopes times the local coordinates' rates
-            dt = jnp.where(in_u, rates[0] / self.y_step, 0.0)
-            ds = jnp.where(in_g, rates[1] / self.gauge_step, 0.0)
-            dht, dhs = _hermite_slope(t), _hermite_slope(s)
-            rate = [w for a in (0, 1) for b in (0, 1) for w in (
-                dht[a] * hs[b] * dt + ht[a] * dhs[b] * ds, dht[2 + a] * hs[b] * dt + ht[2 + a] * dhs[b] * ds,
-                dht[a] * hs[2 + b] * dt + ht[a] * dhs[2 + b] * ds, dht[2 + a] * hs[2 + b] * dt + ht[2 + a] * dhs[2 + b] * ds)]
-            weights.append(jnp.stack(rate, axis=-1))
+            dt = jnp.where(in_u, rates[0] / self.y_step, 0.0)[..., None]
+            ds = jnp.where(in_g, rates[1] / self.gauge_step, 0.0)[..., None]
+            dht, dhs = cubic_hermite_basis(t, 1), cubic_hermite_basis(s, 1)
+            weights.append(jnp.stack(products(dht * dt, hs), axis=-1) + jnp.stack(products(ht, dhs * ds), axis=-1))
         w = jnp.stack(weights, axis=-1)  # (..., 16, outputs)
         # the four corners (a, b) = (0, 0), (0, 1), (1, 0), (1, 1) in one gather: (n_i, ..., 4, 4, F)
         corners = table[:, j[..., None] + np.array([0, 1, 0, 1]), i[..., None] + np.array([0, 0, 1, 1])]
@@ -693,8 +681,7 @@ class ProfileGeometry(AbstractContactGeometry):
         """
         g = jnp.asarray(self.nominal_gauge if gauge is None else gauge, dtype=float)
         j, s, _ = _cell(g, self.gauge0, self.gauge_step, self.two_point.shape[1])
-        h = _hermite(s)
-        w = jnp.stack([h[0], h[2], h[1], h[3]], axis=-1)  # weights of (value, slope) at j, then at j + 1
+        w = cubic_hermite_basis(s)  # weights of (value, slope) at j, then at j + 1
         c = jnp.concatenate([self.two_point[:, j], self.two_point[:, j + 1]], axis=-2)  # (n_i, ..., 4, 2)
         out = jnp.sum(w[..., None] * c, axis=-2)  # one reduction (see `_patch`)
         weights = self._weights(inclination)

@@ -24,6 +24,24 @@ import numpy as np
 from jaxtyping import Array, Float
 
 
+CUBIC_HERMITE = np.array(((1, 0, -3, 2), (0, 1, -2, 1), (0, 0, 3, -2), (0, 0, -1, 1)), float)
+"""The cubic Hermite basis on [0, 1], the functions of (value at 0, slope at 0, value at 1,
+slope at 1), as coefficients of 1, t, t^2, t^3 (one row each)."""
+
+
+def cubic_hermite_basis(t, derivative: int = 0) -> Array:
+    """The four `CUBIC_HERMITE` basis functions (or their `derivative`-th derivative in t) at t:
+    t.shape + (4,), in the order (value at 0, slope at 0, value at 1, slope at 1)."""
+    from numpy.polynomial import polynomial as P
+
+    coeffs = np.stack([P.polyder(row, derivative) for row in CUBIC_HERMITE], axis=-1)  # (powers, 4)
+    t = jnp.asarray(t)[..., None]
+    out = jnp.asarray(coeffs[-1], dtype=t.dtype)
+    for c in coeffs[-2::-1]:  # Horner, every basis function at once
+        out = out * t + c
+    return out
+
+
 def _sample_weights() -> np.ndarray:
     """Polynomial coefficients (power, sample, output) of both interpolants as weights of the
     four samples p0..p3: outputs (cubic f, df/dt, d2f/dt2, quintic f, df/dt, d2f/dt2).
@@ -34,7 +52,7 @@ def _sample_weights() -> np.ndarray:
     from numpy.polynomial import polynomial as P
 
     # cubic Hermite basis of (p1, m1, p2, m2); quintic of (p1, p2, m1, m2, c1, c2): coefficients of 1, t, ...
-    cubic = ((1, 0, -3, 2), (0, 1, -2, 1), (0, 0, 3, -2), (0, 0, -1, 1))
+    cubic = CUBIC_HERMITE
     quintic = ((1, 0, 0, -10, 15, -6), (0, 0, 0, 10, -15, 6), (0, 1, 0, -6, 8, -3), (0, 0, 0, -4, 7, -3),
                (0, 0, 0.5, -1.5, 1.5, -0.5), (0, 0, 0, 0.5, -1, 0.5))
     # node data as combinations of (p0, p1, p2, p3)
