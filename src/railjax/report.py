@@ -41,6 +41,7 @@ def summary_rows(result, *, with_pointwise: bool = True) -> list[dict]:
         kmh = float(ms_to_kmh(v))
         ok = np.asarray(result.status[i]) == STATUS_OK
         valid = int(result.n_valid[i]) > 0 and bool(ok.any())
+        undecided, p_low, p_high = result.undecided(i)
         row = {
             "speed_kmh": kmh,
             "n": result.n,
@@ -50,9 +51,9 @@ def summary_rows(result, *, with_pointwise: bool = True) -> list[dict]:
             "ci_high": _finite_or_none(result.ci[i, 1]) if valid else None,
             "failures": int(result.failures[i]),
             # realisations within UNDECIDED_BAND of leaving Omega, and P_STS were they all to turn
-            "undecided": result.undecided(i)[0],
-            "p_stable_undecided_low": _finite_or_none(result.undecided(i)[1]) if valid else None,
-            "p_stable_undecided_high": _finite_or_none(result.undecided(i)[2]) if valid else None,
+            "undecided": undecided,
+            "p_stable_undecided_low": _finite_or_none(p_low) if valid else None,
+            "p_stable_undecided_high": _finite_or_none(p_high) if valid else None,
             "min_margin_mean_mm": float(m_to_mm(np.mean(np.asarray(result.min_margin[i])[ok]))) if valid else None,
         }
         # beside P_STS (MODEL.md section 6): running-rail two-point contact and check-rail guidance
