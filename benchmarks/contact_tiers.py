@@ -3,8 +3,9 @@
 Issue 11's target: the profile tier (S1002 on 60E1 1:40, contact functions at the local gauge,
 per-contact Hertz-Kalker coefficients) costs at most 1.5x the conical tier per crossing. Both
 run in one process, side by side, on the same realisations of the default turnout and coach,
-compile excluded (each timing is the best of `--repeats` calls after a warm-up call, the two
-tiers' calls interleaved).
+compile excluded (each timing is the best of `--repeats` calls after a warm-up call, all calls
+interleaved). Two cases: both tiers at the conical tier's calibrated gauge std ("same std"), and
+each tier at its own calibrated std (what `railjax sts --contact conical|profile` runs).
 
 Usage: python benchmarks/contact_tiers.py [--n 64] [--speed-kmh 300] [--repeats 5] [--json FILE]
 """
@@ -40,31 +41,42 @@ def main():
     t0 = time.perf_counter()
     railjax.contact.ProfileGeometry.default()
     table_s = time.perf_counter() - t0
+    stds = {"conical": railjax.track.CALIBRATED_GAUGE_STD, "profile": railjax.track.CALIBRATED_GAUGE_STD_PROFILE}
+    cases = {("same std", "conical"): stds["conical"], ("same std", "profile"): stds["conical"],
+             ("calibrated std", "profile"): stds["profile"]}  # the conical tier's calibrated std is the same std
     rows, runs, results = {}, {}, {}
-    for contact in ("conical", "profile"):
-        runs[contact] = lambda contact=contact: railjax.monte_carlo(  # noqa: E731
-            vehicle, turnout, [speed], n, key, batch_size=n, progress=False, contact=contact, keep_traces=False)
+    for (case, contact), std in cases.items():
+        generator = railjax.IndependentNormalGauge(std=std)
+        runs[case, contact] = lambda contact=contact, generator=generator: railjax.monte_carlo(  # noqa: E731
+            vehicle, turnout, [speed], n, key, batch_size=n, progress=False, contact=contact, keep_traces=False,
+            generator=generator)
         t0 = time.perf_counter()
-        results[contact] = runs[contact]()
-        rows[contact] = {"first_call_s": time.perf_counter() - t0}
-    # the repeats interleaved (conical, profile, conical, ...): a slow spell of the shared machine
-    # then hits both tiers, not one
-    times = {contact: [] for contact in runs}
+        results[case, contact] = runs[case, contact]()
+        rows[case, contact] = {"gauge_std_m": std, "first_call_s": time.perf_counter() - t0}
+    # the repeats interleaved (conical, profile, ...): a slow spell of the shared machine then hits
+    # every case, not one
+    times = {k: [] for k in runs}
     for _ in range(repeats):
-        for contact, run in runs.items():
-            times[contact].append(_time(run))
-    for contact, r in results.items():
-        best = min(times[contact])
-        rows[contact].update({"best_s": best, "times_s": times[contact], "crossings_per_s": n / best,
-                              "steps_mean": float(np.mean(r.solver_steps)), "p_stable": float(r.p_stable[0]),
-                              "failures": int(r.failures[0])})
-        print(f"{contact:8s} first call {rows[contact]['first_call_s']:6.1f} s (compile), {best:6.2f} s per {n} crossings "
-              f"= {n / best:6.1f}/s, {rows[contact]['steps_mean']:.0f} steps, P_STS {rows[contact]['p_stable']:.3f}", flush=True)
-    ratio = rows["profile"]["best_s"] / rows["conical"]["best_s"]
-    print(f"profile / conical cost per crossing: {ratio:.2f} (target <= 1.5); profile table built in {table_s:.1f} s")
+        for k, run in runs.items():
+            times[k].append(_time(run))
+    for (case, contact), r in results.items():
+        row = rows[case, contact]
+        best = min(times[case, contact])
+        row.update({"best_s": best, "times_s": times[case, contact], "crossings_per_s": n / best,
+                    "steps_mean": float(np.mean(r.solver_steps)), "p_stable": float(r.p_stable[0]),
+                    "failures": int(r.failures[0])})
+        print(f"{contact:8s} std {row['gauge_std_m'] * 1e3:.3f} mm: first call {row['first_call_s']:6.1f} s (compile), "
+              f"{best:6.2f} s per {n} crossings = {n / best:6.1f}/s, {row['steps_mean']:.0f} steps, "
+              f"P_STS {row['p_stable']:.3f}", flush=True)
+    conical = rows["same std", "conical"]["best_s"]
+    ratio = rows["same std", "profile"]["best_s"] / conical
+    ratio_cal = rows["calibrated std", "profile"]["best_s"] / conical
+    print(f"profile / conical cost per crossing: {ratio:.2f} at the same std, {ratio_cal:.2f} at each tier's calibrated "
+          f"std (target <= 1.5); profile table built in {table_s:.1f} s")
     if args.json:
-        _bench.write_json(args.json, {"machine": _bench.machine(), "n": n, "speed_kmh": args.speed_kmh, "rows": rows,
-                                      "ratio_profile_vs_conical": ratio, "profile_table_build_s": table_s})
+        _bench.write_json(args.json, {"machine": _bench.machine(), "n": n, "speed_kmh": args.speed_kmh, "rows": {f"{case}, {contact}": row for (case, contact), row in rows.items()},
+                                      "ratio_profile_vs_conical": ratio, "ratio_profile_vs_conical_calibrated": ratio_cal,
+                                      "profile_table_build_s": table_s})
 
 
 def _time(run):

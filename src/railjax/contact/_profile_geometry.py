@@ -415,6 +415,20 @@ def _hermite_coefficients(fields: np.ndarray, y_step: float, gauge_step: float) 
     return np.stack([fields, fy * y_step, fg * gauge_step, fyg * y_step * gauge_step], axis=-2)
 
 
+def _cell_table(nodes: np.ndarray) -> np.ndarray:
+    """Per-cell layout of node data (n_g, n_y, 4, F) (`_hermite_coefficients`): (cells, F, 16),
+    cell (j, i) at row j (n_y - 1) + i holding, for each field, the 16 numbers of its four
+    corners in the order (b, a, q, p): corner (i + a, j + b), its derivative of order p in y and
+    q in G (the node data's index p + 2 q).
+
+    One gather of one contiguous row per query, and a reduction over the minor axis: 2.1x
+    faster than gathering the four corners' node rows (benchmarks/README.md, "A per-cell table")."""
+    n_g, n_y, _, f = nodes.shape
+    qp = nodes.reshape(n_g, n_y, 2, 2, f)  # [q][p]
+    cells = np.stack([np.stack([qp[b:n_g - 1 + b, a:n_y - 1 + a] for a in (0, 1)], axis=2) for b in (0, 1)], axis=2)
+    return np.ascontiguousarray(np.swapaxes(cells.reshape((n_g - 1) * (n_y - 1), 16, f), -1, -2))
+
+
 def _split_fields(fields: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
     """The solved (smoothed) fields, in the `_N_FIELDS` order, as the two tables of
     `ProfileGeometry` (running: delta_r, gamma, Kalker abscissa, area factor, roll, rise; detail),
@@ -459,14 +473,16 @@ class ProfileGeometry(AbstractContactGeometry):
     `raw_delta_r` keeps the unsmoothed r_l - r_r on the grid for the EN 15302 conicity.
     """
 
-    coefficients: Float[Array, "n_incl n_gauge n_y 4 10"]
-    detail: Float[Array, "n_incl n_gauge n_y 4 6"]
+    coefficients: Float[Array, "n_incl cells 10 16"]
+    detail: Float[Array, "n_incl cells 6 16"]
     two_point: Float[Array, "n_incl n_gauge 2 2"]
     raw_delta_r: Float[Array, "n_incl n_gauge n_y"]
     y0: float = eqx.field(static=True)
     y_step: float = eqx.field(static=True)
+    n_y: int = eqx.field(static=True)
     gauge0: float = eqx.field(static=True)
     gauge_step: float = eqx.field(static=True)
+    n_gauge: int = eqx.field(static=True)
     inclinations: tuple = eqx.field(static=True)
     nominal_gauge: float = eqx.field(static=True)
     smoothing: float = eqx.field(static=True)
@@ -475,12 +491,12 @@ class ProfileGeometry(AbstractContactGeometry):
     @property
     def y_grid(self) -> np.ndarray:
         """Tabulated lateral displacements, m."""
-        return self.y0 + self.y_step * np.arange(self.coefficients.shape[2])
+        return self.y0 + self.y_step * np.arange(self.n_y)
 
     @property
     def gauge_grid(self) -> np.ndarray:
         """Tabulated gauges, m."""
-        return self.gauge0 + self.gauge_step * np.arange(self.coefficients.shape[1])
+        return self.gauge0 + self.gauge_step * np.arange(self.n_gauge)
 
     # -- construction ------------------------------------------------------------------------
     @classmethod
@@ -557,15 +573,15 @@ class ProfileGeometry(AbstractContactGeometry):
                 if abs(gauge[j_nom] - nominal_gauge) < 1e-12:
                     fields[..., 11] -= fields[j_nom, half, 11]
             running, detail = _split_fields(fields, radius)
-            coeffs.append(_hermite_coefficients(running, y_step, gauge_step))
-            details.append(_hermite_coefficients(detail, y_step, gauge_step))
+            coeffs.append(_cell_table(_hermite_coefficients(running, y_step, gauge_step)))
+            details.append(_cell_table(_hermite_coefficients(detail, y_step, gauge_step)))
             off = two_point_offsets(wheel, rail, gauge, i, **kw)
             tp.append(np.stack([off, _node_slopes(off, gauge_step, axis=0) * gauge_step], axis=-2))
             raw.append(dr_raw)
         return cls(
             coefficients=jnp.asarray(np.stack(coeffs)), detail=jnp.asarray(np.stack(details)), two_point=jnp.asarray(np.stack(tp)),
-            raw_delta_r=jnp.asarray(np.stack(raw)), y0=float(y[0]), y_step=float(y_step), gauge0=float(gauge[0]),
-            gauge_step=float(gauge_step), inclinations=incl, nominal_gauge=float(nominal_gauge), smoothing=float(smoothing),
+            raw_delta_r=jnp.asarray(np.stack(raw)), y0=float(y[0]), y_step=float(y_step), n_y=int(n_y), gauge0=float(gauge[0]),
+            gauge_step=float(gauge_step), n_gauge=int(n_g), inclinations=incl, nominal_gauge=float(nominal_gauge), smoothing=float(smoothing),
             description=f"{wheel.name} on {rail.name}, A_R {flange_back_spacing} m, r0 {radius} m, "
                         f"{'rigid wheelset with roll' if with_roll else 'no roll (EN 15302 convention)'}",
         )
@@ -601,39 +617,44 @@ class ProfileGeometry(AbstractContactGeometry):
         return w + onehot(k) * (1 - t)[..., None] + onehot(k + 1) * t[..., None]
 
     def _patch(self, table, u, gauge, inclination, rates=None):
-        """Bicubic Hermite value of every field of `table` at (u, G), linear between
-        inclinations: (..., F). With rates = (du/dt, dG/dt), also the fields' rates (the
-        derivative of the same patch, zero where u or G is clamped to the table): a pair.
+        """Bicubic Hermite value of every field of `table` (`_cell_table` layout) at (u, G),
+        linear between inclinations: (..., F). With rates = (du/dt, dG/dt), also the fields'
+        rates (the derivative of the same patch, zero where u or G is clamped to the table): a
+        pair.
 
-        The 16 weights of the four corners' (value, d/dy, d/dG, d2/dydG), with their rates, and
-        one reduction over them: XLA:CPU computes a reduction once, where it copies a sum of
-        products written out term by term into every consumer of the fields
+        The cell's 16 weights (corner (a, b), derivative orders (p, q): the products of the
+        cubic Hermite basis in y and in G, `cubic_hermite_basis`), with their rates, and one
+        reduction over the cell's row: XLA:CPU computes a reduction once, where it copies a sum
+        of products written out term by term into every consumer of the fields
         (benchmarks/README.md, "Where a step's time goes")."""
         u = jnp.asarray(u, dtype=float)
         g = jnp.asarray(self.nominal_gauge if gauge is None else gauge, dtype=float)
         u, g = jnp.broadcast_arrays(u, g)
-        n_g, n_y = table.shape[1:3]
-        i, t, in_u = _cell(u, self.y0, self.y_step, n_y)
-        j, s, in_g = _cell(g, self.gauge0, self.gauge_step, n_g)
-        # basis of corner a: its value ht[..., 2 a] and slope ht[..., 2 a + 1] (`cubic_hermite_basis`)
-        ht, hs = cubic_hermite_basis(t), cubic_hermite_basis(s)
-        # weights in the order of `corners`: corner (a, b), then (value, d/dy, d/dG, d2/dydG)
-        def products(bt, bs):
-            return [bt[..., 2 * a + p] * bs[..., 2 * b + q] for a in (0, 1) for b in (0, 1) for p, q in ((0, 0), (1, 0), (0, 1), (1, 1))]
+        i, t, in_u = _cell(u, self.y0, self.y_step, self.n_y)
+        j, s, in_g = _cell(g, self.gauge0, self.gauge_step, self.n_gauge)
+        # basis of corner a: its value ht[..., a, 0] and slope ht[..., a, 1] (`cubic_hermite_basis`)
+        ht = cubic_hermite_basis(t).reshape(t.shape + (2, 2))
+        hs = cubic_hermite_basis(s).reshape(s.shape + (2, 2))
 
-        weights = [jnp.stack(products(ht, hs), axis=-1)]
+        def products(bt, bs):  # weights in the cell row's order (b, a, q, p)
+            return (bs[..., :, None, :, None] * bt[..., None, :, None, :]).reshape(t.shape + (16,))
+
+        weights = [products(ht, hs)]
         if rates is not None:  # d/dt of each weight: the basis slopes times the local coordinates' rates
-            dt = jnp.where(in_u, rates[0] / self.y_step, 0.0)[..., None]
-            ds = jnp.where(in_g, rates[1] / self.gauge_step, 0.0)[..., None]
-            dht, dhs = cubic_hermite_basis(t, 1), cubic_hermite_basis(s, 1)
-            weights.append(jnp.stack(products(dht * dt, hs), axis=-1) + jnp.stack(products(ht, dhs * ds), axis=-1))
-        w = jnp.stack(weights, axis=-1)  # (..., 16, outputs)
-        # the four corners (a, b) = (0, 0), (0, 1), (1, 0), (1, 1) in one gather: (n_i, ..., 4, 4, F)
-        corners = table[:, j[..., None] + np.array([0, 1, 0, 1]), i[..., None] + np.array([0, 0, 1, 1])]
-        corners = corners.reshape(corners.shape[:-3] + (16, corners.shape[-1]))  # (n_i, ..., 16, F)
-        out = jnp.sum(w[..., None] * corners[..., None, :], axis=-3)  # (n_i, ..., outputs, F)
+            dt = jnp.where(in_u, rates[0] / self.y_step, 0.0)[..., None, None]
+            ds = jnp.where(in_g, rates[1] / self.gauge_step, 0.0)[..., None, None]
+            dht = cubic_hermite_basis(t, 1).reshape(ht.shape) * dt
+            dhs = cubic_hermite_basis(s, 1).reshape(hs.shape) * ds
+            weights.append(products(dht, hs) + products(ht, dhs))
+        w = jnp.stack(weights, axis=-2)  # (..., outputs, 16)
         incl = self._weights(inclination)
-        out = out[0] if incl is None else jnp.einsum("...i,i...oc->...oc", incl, out)
+        cell = j * (self.n_y - 1) + i
+        if incl is None:
+            rows = table[0].at[cell].get(mode="promise_in_bounds")  # (..., F, 16); the cells are in range
+            out = jnp.sum(w[..., :, None, :] * rows[..., None, :, :], axis=-1)  # (..., outputs, F)
+        else:
+            rows = table.at[:, cell].get(mode="promise_in_bounds")  # (n_i, ..., F, 16)
+            out = jnp.einsum("...i,i...oc->...oc", incl, jnp.sum(w[..., :, None, :] * rows[..., None, :, :], axis=-1))
         return (out[..., 0, :], out[..., 1, :]) if rates is not None else out[..., 0, :]
 
     def motion(self, u, gauge=None, inclination=None) -> tuple[Float[Array, "..."], Float[Array, "..."]]:

@@ -35,11 +35,14 @@ def cubic_hermite_basis(t, derivative: int = 0) -> Array:
     from numpy.polynomial import polynomial as P
 
     coeffs = np.stack([P.polyder(row, derivative) for row in CUBIC_HERMITE], axis=-1)  # (powers, 4)
-    t = jnp.asarray(t)[..., None]
-    out = jnp.asarray(coeffs[-1], dtype=t.dtype)
-    for c in coeffs[-2::-1]:  # Horner, every basis function at once
-        out = out * t + c
-    return out
+    t = jnp.asarray(t)
+    powers = [jnp.ones_like(t)]
+    for _ in range(len(coeffs) - 1):
+        powers.append(powers[-1] * t)
+    # a reduction over the powers, not Horner's rule written out: XLA:CPU fuses an elementwise
+    # producer into every consumer, so each weight built from the basis would evaluate it again
+    # (in the profile table's patch: once per field; benchmarks/README.md, "A per-cell table")
+    return jnp.sum(jnp.stack(powers, axis=-1)[..., :, None] * jnp.asarray(coeffs, dtype=t.dtype), axis=-2)
 
 
 def _sample_weights() -> np.ndarray:
