@@ -4,7 +4,10 @@ Issue 11's target: the profile tier (S1002 on 60E1 1:40, contact functions at th
 per-contact Hertz-Kalker coefficients) costs at most 1.5x the conical tier per crossing. Both
 run in one process, side by side, on the same realisations of the default turnout and coach,
 compile excluded (each timing is the best of `--repeats` calls after a warm-up call, all calls
-interleaved). Two cases: both tiers at the conical tier's calibrated gauge std ("same std"), and
+interleaved), in wall time and in the process's CPU time (`time.process_time`, both cores): on
+this shared virtual machine the host takes CPU time away from the guest ("steal", /proc/stat),
+which the wall time counts and the process's CPU time does not, so the CPU-time ratio scatters
+less between runs. Two cases: both tiers at the conical tier's calibrated gauge std ("same std"), and
 each tier at its own calibrated std (what `railjax sts --contact conical|profile` runs).
 
 Usage: python benchmarks/contact_tiers.py [--n 64] [--speed-kmh 300] [--repeats 5] [--json FILE]
@@ -56,33 +59,43 @@ def main():
     # the repeats interleaved (conical, profile, ...): a slow spell of the shared machine then hits
     # every case, not one
     times = {k: [] for k in runs}
+    cpu = {k: [] for k in runs}
     for _ in range(repeats):
         for k, run in runs.items():
-            times[k].append(_time(run))
+            wall, used = _time(run)
+            times[k].append(wall)
+            cpu[k].append(used)
     for (case, contact), r in results.items():
         row = rows[case, contact]
         best = min(times[case, contact])
         row.update({"best_s": best, "times_s": times[case, contact], "crossings_per_s": n / best,
+                    "best_cpu_s": min(cpu[case, contact]), "cpu_s": cpu[case, contact],
                     "steps_mean": float(np.mean(r.solver_steps)), "p_stable": float(r.p_stable[0]),
                     "failures": int(r.failures[0])})
         print(f"{contact:8s} std {row['gauge_std_m'] * 1e3:.3f} mm: first call {row['first_call_s']:6.1f} s (compile), "
-              f"{best:6.2f} s per {n} crossings = {n / best:6.1f}/s, {row['steps_mean']:.0f} steps, "
+              f"{best:6.2f} s per {n} crossings = {n / best:6.1f}/s ({row['best_cpu_s']:.2f} CPU s), "
+              f"{row['steps_mean']:.0f} steps, "
               f"P_STS {row['p_stable']:.3f}", flush=True)
     conical = rows["same std", "conical"]["best_s"]
     ratio = rows["same std", "profile"]["best_s"] / conical
     ratio_cal = rows["calibrated std", "profile"]["best_s"] / conical
-    print(f"profile / conical cost per crossing: {ratio:.2f} at the same std, {ratio_cal:.2f} at each tier's calibrated "
-          f"std (target <= 1.5); profile table built in {table_s:.1f} s")
+    conical_cpu = rows["same std", "conical"]["best_cpu_s"]
+    cpu_ratio = rows["same std", "profile"]["best_cpu_s"] / conical_cpu
+    cpu_ratio_cal = rows["calibrated std", "profile"]["best_cpu_s"] / conical_cpu
+    print(f"profile / conical cost per crossing (target <= 1.5), wall time: {ratio:.2f} at the same std, {ratio_cal:.2f} at "
+          f"each tier's calibrated std; CPU time: {cpu_ratio:.2f}, {cpu_ratio_cal:.2f}; profile table built in {table_s:.1f} s")
     if args.json:
         _bench.write_json(args.json, {"machine": _bench.machine(), "n": n, "speed_kmh": args.speed_kmh, "rows": {f"{case}, {contact}": row for (case, contact), row in rows.items()},
                                       "ratio_profile_vs_conical": ratio, "ratio_profile_vs_conical_calibrated": ratio_cal,
+                                      "cpu_ratio_profile_vs_conical": cpu_ratio, "cpu_ratio_profile_vs_conical_calibrated": cpu_ratio_cal,
                                       "profile_table_build_s": table_s})
 
 
 def _time(run):
-    t0 = time.perf_counter()
+    """(wall s, CPU s of this process) of one call."""
+    t0, c0 = time.perf_counter(), time.process_time()
     run()
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 if __name__ == "__main__":

@@ -90,7 +90,7 @@ def critical(out: Path, gauges_mm):
     fig.savefig(out / "critical_vs_gauge.png", dpi=120)
 
 
-def nonlinear(out: Path):
+def nonlinear(out: Path, methods=("bisection", "ramp")):
     """Nonlinear critical speed of the coach on the profile tier (Vermeulen-Johnson saturation,
     nominal 1435 mm gauge, tangent track): the ramp from 600 km/h down and bisection trials
     started at 8 mm, as the conical tier's critical-speed study does."""
@@ -98,11 +98,13 @@ def nonlinear(out: Path):
     from railjax.stability import nonlinear_critical_speed
 
     vehicle = railjax.Vehicle.default("coach")
-    rows = {}
+    path = out / "nonlinear_critical_speed.json"
+    keep = json.loads(path.read_text()) if path.exists() else {}
+    rows = {m: keep[m] for m in ("bisection", "ramp") if m in keep and m not in methods}  # the methods not rerun
     # the ramp from 600 km/h is a 126 s run: the profiles' flange contact needs more steps than
     # the default limit (a run that stops is recorded, not raised)
     options = railjax.SolverOptions(max_steps=2_000_000)
-    for method in ("bisection", "ramp"):
+    for method in methods:
         t0 = time.perf_counter()
         try:
             r = nonlinear_critical_speed(vehicle, method=method, speed_range=(40.0, 600.0 / 3.6), contact="profile",
@@ -113,9 +115,11 @@ def nonlinear(out: Path):
         except RuntimeError as err:
             rows[method] = {"found": False, "speed_kmh": None, "reason": str(err)}
         rows[method]["wall_s"] = time.perf_counter() - t0
+        rows[method]["settings"] = (f"nonlinear_critical_speed(coach, method={method!r}, speed_range=(40, 600/3.6) m/s, "
+                                    "contact='profile', options=SolverOptions(max_steps=2_000_000))")
         print(method, rows[method], flush=True)
-    (out / "nonlinear_critical_speed.json").write_text(json.dumps({"contact": "profile S1002 / 60E1 1:40, gauge 1435 mm",
-                                                                  "creep_law": "vermeulen_johnson", **rows}, indent=2))
+    path.write_text(json.dumps({"contact": "profile S1002 / 60E1 1:40, gauge 1435 mm", "creep_law": "vermeulen_johnson",
+                                **rows}, indent=2))
 
 
 def sts(out: Path, n: int, speeds):
@@ -138,6 +142,7 @@ def main():
     p.add_argument("--realisations", type=int, default=256)
     p.add_argument("--speeds-kmh", type=float, nargs="+", default=[200.0, 250.0, 300.0, 350.0, 400.0])
     p.add_argument("--gauges-mm", type=float, nargs="+", default=[1430.0 + 0.5 * k for k in range(31)])
+    p.add_argument("--nonlinear-methods", default="bisection,ramp", help="which of the nonlinear part's methods to run")
     p.add_argument("--out", type=Path, default=HERE / "results")
     args = p.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
@@ -149,7 +154,7 @@ def main():
     if "critical" in parts:
         critical(args.out, args.gauges_mm)
     if "nonlinear" in parts:
-        nonlinear(args.out)
+        nonlinear(args.out, tuple(args.nonlinear_methods.split(",")))
     if "sts" in parts:
         sts(args.out, args.realisations, args.speeds_kmh)
 

@@ -462,7 +462,7 @@ class ProfileGeometry(AbstractContactGeometry):
     inclination. Outside the table u and G are clamped (held at the edge values); the table
     spans |u| <= y_max and the gauge range it was built for.
 
-    Two tables: `coefficients` holds what the equations of motion read in every evaluation
+    Two tables, each laid out per cell (`_cell_table`): `coefficients` holds what the equations of motion read in every evaluation
     (`running`, `running_with_rates`): delta_r, gamma, each contact's Hertz shape -- the Kalker
     abscissa of its axis ratio and its area factor, `hertz_shape` at the table's radius
     r0 + delta_r and the transverse curvature sum floored at `HERTZ_CURVATURE_FLOOR`, computed on
