@@ -258,6 +258,38 @@ def test_item17_run_lock_is_exclusive_and_reentrant(tmp_path):
     assert not (tmp_path / ".railjax.lock").exists()
 
 
+def test_item17_an_interrupt_while_taking_the_lock_leaves_no_lock_behind(tmp_path, monkeypatch):
+    # found by the Ctrl-C test (item 6): a SIGINT right after the lock file was created left it
+    # behind; the interrupt is held back until the lock is owned, and one while writing it releases it
+    from railjax import _checkpoint
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(_checkpoint.os, "fdopen", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        RunLock(tmp_path).acquire()
+    assert not (tmp_path / ".railjax.lock").exists()
+    monkeypatch.undo()
+    # a SIGINT sent while the lock is being taken arrives after it is owned, so `finally` can release it
+    lock = RunLock(tmp_path)
+    real_open = os.open
+
+    def open_then_signal(*args, **kwargs):
+        fd = real_open(*args, **kwargs)
+        os.kill(os.getpid(), signal.SIGINT)  # pending: delivered when the deferred block ends
+        return fd
+
+    monkeypatch.setattr(_checkpoint.os, "open", open_then_signal)
+    with pytest.raises(KeyboardInterrupt):
+        try:
+            lock.acquire()
+        finally:
+            assert lock.owned  # the interrupt came after the lock was owned
+            lock.release()
+    assert not (tmp_path / ".railjax.lock").exists()
+
+
 # ------------------------------------------------------------------------------ item 4
 def test_item4_outputs_are_written_atomically(finished_run, tmp_path, monkeypatch):
     from railjax import report, results

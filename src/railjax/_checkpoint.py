@@ -19,14 +19,17 @@ A chunk file that cannot be read (truncated, bad CRC, missing array) is set asid
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
 import os
 import re
+import signal
 import socket
 import sys
 import tempfile
+import threading
 import zipfile
 import zlib
 from pathlib import Path
@@ -289,6 +292,21 @@ def read_run(directory) -> dict:
     return data
 
 
+@contextlib.contextmanager
+def _signals_deferred():
+    """Hold SIGINT and SIGTERM back for the block (POSIX, main thread; elsewhere a no-op): they
+    are delivered when it ends, so the block runs whole."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    can = hasattr(signal, "pthread_sigmask") and threading.current_thread() is threading.main_thread()
+    if can:
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        if can:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 class RunLock:
     """An exclusive lock on a run directory: the file DIR/.railjax.lock, created with
     O_CREAT | O_EXCL and holding "pid host". A second run is refused (`RunLocked`); a lock left
@@ -303,7 +321,9 @@ class RunLock:
         me = f"{os.getpid()} {socket.gethostname()}"
         for _ in range(3):
             try:
-                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+                with _signals_deferred():  # a Ctrl-C between creating the file and owning it would leave it behind
+                    fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+                    self.owned = True
             except FileExistsError:
                 try:
                     pid_text, _, host = self.path.read_text().strip().partition(" ")
@@ -324,9 +344,12 @@ class RunLock:
                 except FileNotFoundError:
                     pass
                 continue
-            with os.fdopen(fd, "w") as f:
-                f.write(me + "\n")
-            self.owned = True
+            try:
+                with os.fdopen(fd, "w") as f:
+                    f.write(me + "\n")
+            except BaseException:  # interrupted while writing: the caller never gets the lock to release
+                self.release()
+                raise
             return self
         raise RunLocked(f"could not take the lock {self.path}.")
 

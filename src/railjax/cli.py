@@ -522,9 +522,9 @@ def _sts_run(args) -> int:
                        f"{track.name!r} ({track.x_start:g}..{track.x_end:g} m); give x_m in turnout coordinates.")
     key = jax.random.key(args.seed)
     lock = RunLock(args.out) if jax.process_index() == 0 else None
-    if lock is not None:
-        lock.acquire()
     try:
+        if lock is not None:  # inside the try: an interrupt right after taking the lock still releases it
+            lock.acquire()
         t0 = time.perf_counter()
         result = monte_carlo(
             vehicle, track, kmh_to_ms(np.asarray(args.speeds_kmh)), args.realisations, key,
