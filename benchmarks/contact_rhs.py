@@ -27,10 +27,7 @@ from _bench import machine, write_json  # noqa: E402
 from profile_rhs import rhs_loop, setup  # noqa: E402
 
 import jax  # noqa: E402
-import equinox as eqx  # noqa: E402
-from profile_rhs import FIELDS  # noqa: E402
 from railjax.vehicle import _dynamics  # noqa: E402
-from railjax.vehicle._dynamics import VehicleDynamics  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -60,22 +57,6 @@ def against_profile(commit):
     return pg.ProfileGeometry.build()
 
 
-def profile_loop(vehicle, turnout, V, fields, n_evals, profile):
-    """`profile_rhs.rhs_loop` of the profile tier with a given table."""
-    dyn0 = VehicleDynamics.build(vehicle, turnout, V, contact="profile", profile=profile)
-    y0 = 1e-4 * jax.random.normal(jax.random.key(1), (fields[0].shape[0], 2 * dyn0.n_dof))
-
-    def many(fields, y):
-        def body(c, _):
-            t, y = c
-            dy = jax.vmap(lambda g, yy: eqx.tree_at(lambda d: FIELDS(d.track), dyn0, g)(t, yy))(fields, y)
-            return (t + 1e-4, y + 1e-9 * dy), None
-
-        return jax.lax.scan(body, (0.0, y), None, length=n_evals)[0][1]
-
-    return jax.jit(many), (fields, y0)
-
-
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--batch", type=int, default=64)
@@ -89,7 +70,8 @@ def main():
     runs = {}
     loops = {c: rhs_loop(vehicle, turnout, V, fields, args.evals, contact=c) for c in ("conical", "profile")}
     if args.against:
-        loops[f"profile@{args.against}"] = profile_loop(vehicle, turnout, V, fields, args.evals, against_profile(args.against))
+        loops[f"profile@{args.against}"] = rhs_loop(vehicle, turnout, V, fields, args.evals, contact="profile",
+                                                     profile=against_profile(args.against))
     for c, (many, margs) in loops.items():  # compile all first
         jax.block_until_ready(many(*margs))
         runs[c] = lambda many=many, margs=margs: jax.block_until_ready(many(*margs))

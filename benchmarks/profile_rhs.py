@@ -55,8 +55,8 @@ def setup(batch, speed_kmh):
     return vehicle, turnout, V, FIELDS(tracks), float(default_duration(vehicle, turnout, V))
 
 
-def rhs_loop(vehicle, turnout, V, fields, n_evals, contact="conical"):
-    dyn0 = VehicleDynamics.build(vehicle, turnout, V, contact=contact)
+def rhs_loop(vehicle, turnout, V, fields, n_evals, contact="conical", profile=None):
+    dyn0 = VehicleDynamics.build(vehicle, turnout, V, contact=contact, profile=profile)
     y0 = 1e-4 * jax.random.normal(jax.random.key(1), (fields[0].shape[0], 2 * dyn0.n_dof))
 
     def many(fields, y):
