@@ -281,12 +281,17 @@ def test_item17_an_interrupt_while_taking_the_lock_leaves_no_lock_behind(tmp_pat
         return fd
 
     monkeypatch.setattr(_checkpoint.os, "open", open_then_signal)
-    with pytest.raises(KeyboardInterrupt):
-        try:
-            lock.acquire()
-        finally:
-            assert lock.owned  # the interrupt came after the lock was owned
-            lock.release()
+    # Python's own SIGINT handler (a pytest-xdist worker ignores SIGINT)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            try:
+                lock.acquire()
+            finally:
+                assert lock.owned  # the interrupt came after the lock was owned
+                lock.release()
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert not (tmp_path / ".railjax.lock").exists()
 
 

@@ -293,18 +293,25 @@ def read_run(directory) -> dict:
 
 
 @contextlib.contextmanager
-def _signals_deferred():
-    """Hold SIGINT and SIGTERM back for the block (POSIX, main thread; elsewhere a no-op): they
-    are delivered when it ends, so the block runs whole."""
-    held = {signal.SIGINT, signal.SIGTERM}
-    can = hasattr(signal, "pthread_sigmask") and threading.current_thread() is threading.main_thread()
-    if can:
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+def _interrupt_deferred():
+    """Hold a Ctrl-C (SIGINT) back for the block: a SIGINT that arrives inside it is recorded and
+    handed to the previous handler when the block ends (main thread; elsewhere a no-op). A
+    Python-level handler, not a signal mask: the kernel hands a process's signal to any thread
+    that does not block it, and XLA's threads do not."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(frame))
     try:
         yield
     finally:
-        if can:
-            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        signal.signal(signal.SIGINT, previous)
+        if caught:
+            if callable(previous):
+                previous(signal.SIGINT, caught[0])
+            elif previous == signal.SIG_DFL:
+                raise KeyboardInterrupt
 
 
 class RunLock:
@@ -321,9 +328,13 @@ class RunLock:
         me = f"{os.getpid()} {socket.gethostname()}"
         for _ in range(3):
             try:
-                with _signals_deferred():  # a Ctrl-C between creating the file and owning it would leave it behind
+                # a Ctrl-C between creating the file and owning it would leave it behind: held back
+                # until the lock is owned and written (then release() removes it)
+                with _interrupt_deferred():
                     fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
                     self.owned = True
+                    self._write(fd, me)
+                return self
             except FileExistsError:
                 try:
                     pid_text, _, host = self.path.read_text().strip().partition(" ")
@@ -344,14 +355,15 @@ class RunLock:
                 except FileNotFoundError:
                     pass
                 continue
-            try:
-                with os.fdopen(fd, "w") as f:
-                    f.write(me + "\n")
-            except BaseException:  # interrupted while writing: the caller never gets the lock to release
-                self.release()
-                raise
-            return self
         raise RunLocked(f"could not take the lock {self.path}.")
+
+    def _write(self, fd, owner):
+        try:
+            with os.fdopen(fd, "w") as f:
+                f.write(owner + "\n")
+        except BaseException:  # failed or interrupted while writing: the caller never gets the lock to release
+            self.release()
+            raise
 
     def release(self) -> None:
         if self.owned:

@@ -449,8 +449,10 @@ def monte_carlo(
         from ._checkpoint import ChunkStore, RunLock, code_identity
 
         if jax.process_index() == 0:
-            lock = RunLock(checkpoint_dir).acquire()  # re-entrant: the CLI may hold it already
+            lock = RunLock(checkpoint_dir)
         try:
+            if lock is not None:
+                lock.acquire()  # re-entrant: the CLI may hold it already
             store = ChunkStore.open(checkpoint_dir, {**settings, "fingerprints": provenance["fingerprints"],
                                                      "railjax_version": provenance["railjax_version"],
                                                      "x64": provenance["x64"], "code": code_identity()})
