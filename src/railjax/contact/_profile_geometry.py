@@ -421,8 +421,10 @@ def _cell_table(nodes: np.ndarray) -> np.ndarray:
     corners in the order (b, a, q, p): corner (i + a, j + b), its derivative of order p in y and
     q in G (the node data's index p + 2 q).
 
-    One gather of one contiguous row per query, and a reduction over the minor axis: 2.1x
-    faster than gathering the four corners' node rows (benchmarks/README.md, "A per-cell table")."""
+    One gather of one contiguous row per query, and a reduction over the minor axis: with the
+    Hermite basis computed once, the profile tier's right-hand side costs 1.17x the conical tier's
+    against 1.36-1.38x gathering the four corners' node rows (benchmarks/README.md, "A per-cell
+    table"); each node's data is held four times."""
     n_g, n_y, _, f = nodes.shape
     qp = nodes.reshape(n_g, n_y, 2, 2, f)  # [q][p]
     cells = np.stack([np.stack([qp[b:n_g - 1 + b, a:n_y - 1 + a] for a in (0, 1)], axis=2) for b in (0, 1)], axis=2)
@@ -462,13 +464,13 @@ class ProfileGeometry(AbstractContactGeometry):
     inclination. Outside the table u and G are clamped (held at the edge values); the table
     spans |u| <= y_max and the gauge range it was built for.
 
-    Two tables, each laid out per cell (`_cell_table`): `coefficients` holds what the equations of motion read in every evaluation
-    (`running`, `running_with_rates`): delta_r, gamma, each contact's Hertz shape -- the Kalker
-    abscissa of its axis ratio and its area factor, `hertz_shape` at the table's radius
-    r0 + delta_r and the transverse curvature sum floored at `HERTZ_CURVATURE_FLOOR`, computed on
-    the nodes and interpolated like the rest --, and the roll and rise, whose rates the
-    equations also need (the derivative of the same patch: one lookup per evaluation); `detail`
-    holds the contact positions and the curvatures.
+    Two tables, each laid out per cell (`_cell_table`): `coefficients` holds what the equations
+    of motion read in every evaluation (`running`, `running_with_rates`): delta_r, gamma, each
+    contact's Hertz shape -- the Kalker abscissa of its axis ratio and its area factor,
+    `hertz_shape` at the table's radius r0 + delta_r and the transverse curvature sum floored at
+    `HERTZ_CURVATURE_FLOOR`, computed on the nodes and interpolated like the rest --, and the
+    roll and rise, whose rates the equations also need (the derivative of the same patch: one
+    lookup per evaluation); `detail` holds the contact positions and the curvatures.
 
     `raw_delta_r` keeps the unsmoothed r_l - r_r on the grid for the EN 15302 conicity.
     """
