@@ -298,8 +298,8 @@ def _interrupt_deferred():
     handed to the previous handler when the block ends (main thread; elsewhere a no-op). A
     Python-level handler, not a signal mask: the kernel hands a process's signal to any thread
     that does not block it, and XLA's threads do not."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) is None:
+        yield  # not the main thread, or a handler installed outside Python (which could not be restored)
         return
     caught = []
     previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(frame))
