@@ -481,14 +481,22 @@ class ProfileGeometry(AbstractContactGeometry):
     raw_delta_r: Float[Array, "n_incl n_gauge n_y"]
     y0: float = eqx.field(static=True)
     y_step: float = eqx.field(static=True)
-    n_y: int = eqx.field(static=True)
     gauge0: float = eqx.field(static=True)
     gauge_step: float = eqx.field(static=True)
-    n_gauge: int = eqx.field(static=True)
     inclinations: tuple = eqx.field(static=True)
     nominal_gauge: float = eqx.field(static=True)
     smoothing: float = eqx.field(static=True)
     description: str = eqx.field(static=True, default="")
+
+    @property
+    def n_gauge(self) -> int:
+        """Tabulated gauges (the node grid; the per-cell tables hold (n_gauge - 1)(n_y - 1) cells)."""
+        return self.raw_delta_r.shape[1]
+
+    @property
+    def n_y(self) -> int:
+        """Tabulated lateral displacements."""
+        return self.raw_delta_r.shape[2]
 
     @property
     def y_grid(self) -> np.ndarray:
@@ -582,8 +590,8 @@ class ProfileGeometry(AbstractContactGeometry):
             raw.append(dr_raw)
         return cls(
             coefficients=jnp.asarray(np.stack(coeffs)), detail=jnp.asarray(np.stack(details)), two_point=jnp.asarray(np.stack(tp)),
-            raw_delta_r=jnp.asarray(np.stack(raw)), y0=float(y[0]), y_step=float(y_step), n_y=int(n_y), gauge0=float(gauge[0]),
-            gauge_step=float(gauge_step), n_gauge=int(n_g), inclinations=incl, nominal_gauge=float(nominal_gauge), smoothing=float(smoothing),
+            raw_delta_r=jnp.asarray(np.stack(raw)), y0=float(y[0]), y_step=float(y_step), gauge0=float(gauge[0]),
+            gauge_step=float(gauge_step), inclinations=incl, nominal_gauge=float(nominal_gauge), smoothing=float(smoothing),
             description=f"{wheel.name} on {rail.name}, A_R {flange_back_spacing} m, r0 {radius} m, "
                         f"{'rigid wheelset with roll' if with_roll else 'no roll (EN 15302 convention)'}",
         )
@@ -650,13 +658,9 @@ class ProfileGeometry(AbstractContactGeometry):
             weights.append(products(dht, hs) + products(ht, dhs))
         w = jnp.stack(weights, axis=-2)  # (..., outputs, 16)
         incl = self._weights(inclination)
-        cell = j * (self.n_y - 1) + i
-        if incl is None:
-            rows = table[0].at[cell].get(mode="promise_in_bounds")  # (..., F, 16); the cells are in range
-            out = jnp.sum(w[..., :, None, :] * rows[..., None, :, :], axis=-1)  # (..., outputs, F)
-        else:
-            rows = table.at[:, cell].get(mode="promise_in_bounds")  # (n_i, ..., F, 16)
-            out = jnp.einsum("...i,i...oc->...oc", incl, jnp.sum(w[..., :, None, :] * rows[..., None, :, :], axis=-1))
+        rows = table.at[:, j * (self.n_y - 1) + i].get(mode="promise_in_bounds")  # (n_i, ..., F, 16); cells in range
+        out = jnp.sum(w[..., :, None, :] * rows[..., None, :, :], axis=-1)  # (n_i, ..., outputs, F)
+        out = out[0] if incl is None else jnp.einsum("...i,i...oc->...oc", incl, out)
         return (out[..., 0, :], out[..., 1, :]) if rates is not None else out[..., 0, :]
 
     def motion(self, u, gauge=None, inclination=None) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
