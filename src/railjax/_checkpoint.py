@@ -19,17 +19,14 @@ A chunk file that cannot be read (truncated, bad CRC, missing array) is set asid
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import math
 import os
 import re
-import signal
 import socket
 import sys
 import tempfile
-import threading
 import zipfile
 import zlib
 from pathlib import Path
@@ -37,6 +34,8 @@ from typing import Any
 
 import jax
 import numpy as np
+
+from . import _interrupt
 
 RUN_FILE = "run.json"
 CHUNK_DIR = "chunks"
@@ -292,28 +291,6 @@ def read_run(directory) -> dict:
     return data
 
 
-@contextlib.contextmanager
-def _interrupt_deferred():
-    """Hold a Ctrl-C (SIGINT) back for the block: a SIGINT that arrives inside it is recorded and
-    handed to the previous handler when the block ends (main thread; elsewhere a no-op). A
-    Python-level handler, not a signal mask: the kernel hands a process's signal to any thread
-    that does not block it, and XLA's threads do not."""
-    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) is None:
-        yield  # not the main thread, or a handler installed outside Python (which could not be restored)
-        return
-    caught = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(frame))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        if caught:
-            if callable(previous):
-                previous(signal.SIGINT, caught[0])
-            elif previous == signal.SIG_DFL:
-                raise KeyboardInterrupt
-
-
 class RunLock:
     """An exclusive lock on a run directory: the file DIR/.railjax.lock, created with
     O_CREAT | O_EXCL and holding "pid host". A second run is refused (`RunLocked`); a lock left
@@ -330,7 +307,7 @@ class RunLock:
             try:
                 # a Ctrl-C between creating the file and owning it would leave it behind: held back
                 # until the lock is owned and written (then release() removes it)
-                with _interrupt_deferred():
+                with _interrupt.deferred():
                     fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
                     self.owned = True
                     self._write(fd, me)
