@@ -4,10 +4,10 @@ Issue 11's target: the profile tier (S1002 on 60E1 1:40, contact functions at th
 per-contact Hertz-Kalker coefficients) costs at most 1.5x the conical tier per crossing. Both
 run in one process, side by side, on the same realisations of the default turnout and coach,
 compile excluded (each timing is the best of `--repeats` calls after a warm-up call, all calls
-interleaved), in wall time and in the process's CPU time (`time.process_time`, both cores): on
-this shared virtual machine the host takes CPU time away from the guest ("steal", /proc/stat),
-which the wall time counts and the process's CPU time does not, so the CPU-time ratio scatters
-less between runs. Two cases: both tiers at the conical tier's calibrated gauge std ("same std"), and
+interleaved), in wall time and in the process's CPU time (`time.process_time`, both cores; CPU
+time leaves out what the host of this shared virtual machine takes away, "steal" in /proc/stat;
+measured 2026-12-17: both give the same ratios to +-0.03, so the scatter between runs is not
+steal). Two cases: both tiers at the conical tier's calibrated gauge std ("same std"), and
 each tier at its own calibrated std (what `railjax sts --contact conical|profile` runs).
 
 Usage: python benchmarks/contact_tiers.py [--n 64] [--speed-kmh 300] [--repeats 5] [--json FILE]
@@ -85,7 +85,8 @@ def main():
     print(f"profile / conical cost per crossing (target <= 1.5), wall time: {ratio:.2f} at the same std, {ratio_cal:.2f} at "
           f"each tier's calibrated std; CPU time: {cpu_ratio:.2f}, {cpu_ratio_cal:.2f}; profile table built in {table_s:.1f} s")
     if args.json:
-        _bench.write_json(args.json, {"machine": _bench.machine(), "n": n, "speed_kmh": args.speed_kmh, "rows": {f"{case}, {contact}": row for (case, contact), row in rows.items()},
+        _bench.write_json(args.json, {"machine": _bench.machine(), "n": n, "speed_kmh": args.speed_kmh, 
+                                      "rows": {f"{case}, {contact}": row for (case, contact), row in rows.items()},
                                       "ratio_profile_vs_conical": ratio, "ratio_profile_vs_conical_calibrated": ratio_cal,
                                       "cpu_ratio_profile_vs_conical": cpu_ratio, "cpu_ratio_profile_vs_conical_calibrated": cpu_ratio_cal,
                                       "profile_table_build_s": table_s})

@@ -128,8 +128,8 @@ def write_tables(rows, out: Path) -> None:
 def write_results_json(result, vehicle, turnout, out: Path, *, seed: int, extra: dict | None = None) -> Path:
     """results.json: per speed (speed_kmh, status, p_stable, ci_low, ci_high, n, failures;
     undecided: the realisations within `UNDECIDED_BAND` of leaving Omega, and
-    p_stable_undecided_low / _high: P_STS were they all unstable / all stable; P, its interval and bounds null where no
-    realisation is valid), settings, railjax version, every vehicle
+    p_stable_undecided_low / _high: P_STS were they all unstable / all stable; P, its interval
+    and bounds null where no realisation is valid), settings, railjax version, every vehicle
     parameter and the run's provenance (`StsResult.provenance`). Strict JSON, written atomically."""
     import railjax
 
