@@ -10,6 +10,9 @@ measured 2026-12-17: both give the same ratios to +-0.03, so the scatter between
 steal). Two cases: both tiers at the conical tier's calibrated gauge std ("same std"), and
 each tier at its own calibrated std (what `railjax sts --contact conical|profile` runs).
 
+Printed: the ratio of the best times, and the median (with the range) of each repeat's own
+ratio, its profile call over the conical call just before it.
+
 Usage: python benchmarks/contact_tiers.py [--n 64] [--speed-kmh 300] [--repeats 5] [--json FILE]
 """
 
@@ -82,13 +85,22 @@ def main():
     conical_cpu = rows["same std", "conical"]["best_cpu_s"]
     cpu_ratio = rows["same std", "profile"]["best_cpu_s"] / conical_cpu
     cpu_ratio_cal = rows["calibrated std", "profile"]["best_cpu_s"] / conical_cpu
+    # each repeat's own ratio (its profile calls over its conical call, run back to back): their
+    # median is less moved by one slow spell than the ratio of the best times
+    pair = {case: np.asarray(times[case, "profile"]) / np.asarray(times["same std", "conical"])
+            for case in ("same std", "calibrated std")}
     print(f"profile / conical cost per crossing (target <= 1.5), wall time: {ratio:.2f} at the same std, {ratio_cal:.2f} at "
           f"each tier's calibrated std; CPU time: {cpu_ratio:.2f}, {cpu_ratio_cal:.2f}; profile table built in {table_s:.1f} s")
+    print(f"per-repeat ratios (median [min, max]): same std {np.median(pair['same std']):.2f} "
+          f"[{pair['same std'].min():.2f}, {pair['same std'].max():.2f}], calibrated std "
+          f"{np.median(pair['calibrated std']):.2f} [{pair['calibrated std'].min():.2f}, {pair['calibrated std'].max():.2f}]")
     if args.json:
         _bench.write_json(args.json, {"machine": _bench.machine(), "n": n, "speed_kmh": args.speed_kmh, 
                                       "rows": {f"{case}, {contact}": row for (case, contact), row in rows.items()},
                                       "ratio_profile_vs_conical": ratio, "ratio_profile_vs_conical_calibrated": ratio_cal,
                                       "cpu_ratio_profile_vs_conical": cpu_ratio, "cpu_ratio_profile_vs_conical_calibrated": cpu_ratio_cal,
+                                      "per_repeat_ratios": {case: r.tolist() for case, r in pair.items()},
+                                      "median_per_repeat_ratio": {case: float(np.median(r)) for case, r in pair.items()},
                                       "profile_table_build_s": table_s})
 
 

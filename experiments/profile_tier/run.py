@@ -11,9 +11,9 @@ Parts (--parts, comma-separated):
   * sts: P_STS of the coach over the default turnout with the profile tier, where each
     realisation's gauge changes the contact geometry, at 200-400 km/h (results/sts/, the same
     outputs as `railjax sts --contact profile`). The gauge-deviation std -- the one calibrated
-    quantity -- is this tier's own, `python experiments/kisilowski2021/calibrate.py --contact
-    profile` (results/calibration.json: P_STS(200 km/h) = 0.85); without that file, the conical
-    tier's calibrated value (said in the output).
+    quantity -- is this tier's own, railjax sts's default for it
+    (`railjax.track.CALIBRATED_GAUGE_STD_PROFILE`, from `python experiments/kisilowski2021/calibrate.py
+    --contact profile --n 4096`, results/calibration_n4096.json: P_STS(200 km/h) = 0.85).
 
 Usage: python experiments/profile_tier/run.py [--parts critical,sts] [--realisations 256]
 """
@@ -125,13 +125,10 @@ def nonlinear(out: Path, methods=("bisection", "ramp")):
 def sts(out: Path, n: int, speeds):
     cmd = [sys.executable, "-m", "railjax.cli", "sts", "--contact", "profile", "--speeds-kmh", *map(str, speeds),
            "--realisations", str(n), "--seed", "0", "--out", str(out / "sts"), "--quiet"]
-    calibration = out / "calibration.json"
-    if calibration.exists():
-        std_mm = json.loads(calibration.read_text())["std_mm"]
-        print(f"gauge-deviation std {std_mm:.3f} mm, calibrated on the profile tier ({calibration})", flush=True)
-        cmd += ["--gauge-std-mm", repr(std_mm)]
-    else:
-        print("no profile-tier calibration file found: railjax sts's default std for the profile tier", flush=True)
+    from railjax.track import CALIBRATED_GAUGE_STD_PROFILE  # railjax sts's default for this tier
+
+    print(f"gauge-deviation std {CALIBRATED_GAUGE_STD_PROFILE * 1e3:.3f} mm, calibrated on the profile tier "
+          "(railjax.track.CALIBRATED_GAUGE_STD_PROFILE, results/calibration_n4096.json)", flush=True)
     print(" ".join(cmd), flush=True)
     subprocess.run(cmd, check=True)
 

@@ -127,7 +127,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="run directory (created if missing; holds the checkpoint, rerunning resumes; one run at a time)")
     t.add_argument("--gauge-std-mm", type=_finite, default=None,
                    help="std of the gauge deviation, mm (default: calibrated to 0.85 at 200 km/h for the chosen --contact "
-                   "tier, 1.445 mm profile / 2.19 mm conical; only with --generator paper)")
+                   "tier, 1.497 mm profile / 2.19 mm conical; only with --generator paper)")
     t.add_argument("--generator", choices=("paper", "ore-low", "ore-high"), default="paper",
                    help="gauge generator: paper = i.i.d. normal deviations; ore-low/ore-high = correlated ORE B176 spectra")
     t.add_argument("--failure-policy", choices=("unstable", "exclude"), default="unstable",

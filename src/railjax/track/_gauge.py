@@ -70,13 +70,15 @@ turnout (conical tier) equals the 0.85 that K&KA 2021 report at 200 km/h
 physics corrections of issue 10). The paper's 0.85 comes from its pointwise estimator, so this
 sets one estimator of ours to the other's published value: a calibration, not a comparison."""
 
-CALIBRATED_GAUGE_STD_PROFILE = 1.445e-3
+CALIBRATED_GAUGE_STD_PROFILE = 1.497e-3
 """The same calibration on the profile contact tier (S1002 / 60E1 1:40, where each realisation's
 gauge changes the contact geometry): P_STS(200 km/h) = 0.85 for the default coach over the
-default turnout (`python experiments/kisilowski2021/calibrate.py --contact profile --n 256
---lo-mm 1 --hi-mm 4 --iterations 6`: 1.445 mm, bracket 1.422-1.469 mm, n = 256, seed 1;
-experiments/profile_tier/results/calibration.json). The default of `railjax sts`, whose default
-tier is the profile tier."""
+default turnout, at the paper's 4096 realisations (`python experiments/kisilowski2021/calibrate.py
+--contact profile --n 4096 --lo-mm 1.3 --hi-mm 1.9 --iterations 5`: 1.497 mm, bracket
+1.4875-1.506 mm, seed 1; experiments/profile_tier/results/calibration_n4096.json). The earlier
+256-realisation calibration gave 1.445 mm (bracket 1.422-1.469 mm, results/calibration.json),
+where 4096 realisations then read 0.878: the smaller sample's error. The default of `railjax
+sts`, whose default tier is the profile tier."""
 
 
 class IndependentNormalGauge(AbstractGaugeGenerator):
