@@ -6,6 +6,7 @@ import sys
 
 import pytest
 
+import railjax
 from railjax.cli import main
 
 
@@ -50,7 +51,7 @@ def test_sts_writes_results_tables_and_figures(tmp_path, capsys):
     assert data["settings"]["generator"] == "IndependentNormalGauge"
     # the default tier of `railjax sts` is the profile tier, with its own calibrated gauge std
     assert data["settings"]["contact"] == "profile"
-    assert json.dumps(data).count("0.001445") >= 1
+    assert data["settings"]["generator_parameters"]["std_m"] == railjax.track.CALIBRATED_GAUGE_STD_PROFILE == 1.497e-3
     table = (out / "table.md").read_text()
     assert "paper P(in Ω)" in table and "| 300 |" in table
     for k in (5, 8, 11, 14, 17):

@@ -1,4 +1,4 @@
-"""Scale-out and long runs: several devices (shard_map), several processes (jax.distributed on
+"""Scale-out and long runs: several devices (concurrent single-device programs), several processes (jax.distributed on
 loopback, gloo), checkpoint / kill / resume, provenance of the results, `railjax report`.
 
 The reference of every check is the single-process, uninterrupted run with the
@@ -53,15 +53,15 @@ def _free_port() -> int:
 
 
 @pytest.mark.slow  # four processes (1, 2, 3 devices; batch sizes): a multi-process study, in CI's slow tier
-def test_results_agree_to_roundoff_on_one_two_three_devices_and_any_batch(tmp_path, reference):
+def test_results_are_bitwise_identical_on_one_two_three_devices_and_any_batch(tmp_path, reference):
     # issue 14: a study moved from a laptop to a server must give the same numbers. 64
-    # realisations at two speeds, on 1, 2 and 3 CPU devices (subprocesses) and with another
-    # chunk size. Status and P_STS are identical; the per-realisation minima are not yet bit for
-    # bit: measured, 2 of 128 minima differ by 1 ulp (4e-17 m) between 1 and 2 devices, whatever
-    # the lanes per device (the cause inside XLA's partitioned program is not isolated), so they
-    # are held to 1e-15 m and the traces to 1e-12 m (before this release: 5.7 um, and 1 of 512
-    # realisations changed sides).
-    runs = {(1, 16): None, (2, 16): None, (3, 16): None, (3, 7): None}
+    # realisations at two speeds, on 1, 2 and 3 CPU devices (subprocesses) and with other chunk
+    # sizes (7: a ragged tail and programs of 3 lanes; 64: one chunk): every per-realisation
+    # result equal bit for bit (`railjax.distributed.Workers`: the same single-device program on
+    # every device count; with the former shard_map, 2 of 128 minima differed by 1 ulp between 1
+    # and 2 devices, and by up to 1.7 um on the coach between chunk sizes), and equal to the
+    # in-process run's first realisations (batch 3).
+    runs = {(1, 16): None, (2, 16): None, (3, 16): None, (3, 7): None, (2, 64): None}
     procs = {}
     for devices, batch in runs:
         out = tmp_path / f"d{devices}_b{batch}.npz"
@@ -77,12 +77,10 @@ def test_results_agree_to_roundoff_on_one_two_three_devices_and_any_batch(tmp_pa
     for (devices, batch), r in runs.items():
         where = f"on {devices} devices, batch {batch}"
         assert int(r["local_devices"]) == devices and int(r["devices"]) == devices
-        np.testing.assert_array_equal(r["status"], base["status"], err_msg=where)
-        np.testing.assert_array_equal(r["p_stable"], base["p_stable"], err_msg=where)
-        np.testing.assert_allclose(r["min_margin"], base["min_margin"], rtol=0, atol=1e-15, err_msg=where)
-        np.testing.assert_allclose(r["margin_trace"], base["margin_trace"], rtol=0, atol=1e-12, err_msg=where)
-        assert np.mean(r["min_margin"] == base["min_margin"]) >= 0.95, where
-    np.testing.assert_allclose(base["min_margin"][:, :6], reference.min_margin, rtol=0, atol=1e-15)
+        for name in ("status", "p_stable", "min_margin", "margin_trace"):
+            np.testing.assert_array_equal(r[name], base[name], err_msg=f"{name} {where}")
+    np.testing.assert_array_equal(base["min_margin"][:, :6], reference.min_margin)
+    np.testing.assert_array_equal(base["margin_trace"][:, :6], reference.margin_trace)
 
 
 @pytest.mark.slow  # a subprocess compiling its own (float32) kernel, and a float64 one here

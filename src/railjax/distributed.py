@@ -1,13 +1,13 @@
 """Scale-out of the Monte Carlo over devices and processes with JAX's own runtime.
 
-* Devices: `monte_carlo` splits every chunk of realisations over the local devices with
-  `jax.shard_map` on a 1-D mesh (axis "realisation"), so each device runs its own solver
-  loop (an auto-sharded while loop would synchronise the devices at every step; diffrax
-  issue 407). On CPU, importing railjax makes one XLA device of every core the process may
-  run on (`use_all_cores`: its affinity mask), unless the user chose already:
-  `JAX_NUM_CPU_DEVICES=k` (or XLA_FLAGS=--xla_force_host_platform_device_count=k) makes k.
-  One device runs through the same shard_map (a mesh of one), so the per-device program is
-  the same whatever the device count, and so are the results, bit for bit.
+* Devices: `monte_carlo` splits every chunk of realisations into one vmapped single-device
+  program per device and runs them concurrently (`Workers`), so each runs its own solver loop
+  (an auto-sharded while loop would synchronise the devices at every step; diffrax issue 407).
+  On CPU, importing railjax makes one XLA device of every core the process may run on
+  (`use_all_cores`: its affinity mask), unless the user chose already: `JAX_NUM_CPU_DEVICES=k`
+  (or XLA_FLAGS=--xla_force_host_platform_device_count=k) makes k; the device count is then the
+  number of programs run at once. The per-realisation results are the same bit for bit whatever
+  the device count and the chunk size (`Workers` says why, and what it replaced).
 * Processes: after `initialize(...)` (a thin wrapper of `jax.distributed.initialize`, CPU
   collectives by gloo), process p of P computes the chunks whose position in the run's list of
   (speed, chunk) pairs is p modulo P; the per-realisation results are then all-gathered
@@ -88,13 +88,67 @@ def my_items(items: list, index: int | None = None, count: int | None = None) ->
     return items[index::count]
 
 
-def local_mesh(devices=None):
-    """1-D mesh (axis "realisation") over the given devices (default: all local devices); a
-    mesh of one device too, so that one device runs the same sharded program as many."""
-    devices = jax.local_devices() if devices is None else list(devices)
-    if not devices:
-        raise ValueError("devices = [] is not allowed; give at least one device (default: all local devices).")
-    return jax.sharding.Mesh(np.asarray(devices), ("realisation",))
+class Workers:
+    """Runs a chunk of realisations as concurrent single-device programs, one per device.
+
+    A chunk of `batch` realisations [start, start + batch) is cut into `count` programs of
+    `width = max(2, ceil(batch / count))` consecutive realisation indices (the last one padded
+    with the indices that follow; a program holding only padding is not run), each the same
+    vmapped program. On CPU every program runs on the first local device, from `count` threads:
+    XLA:CPU runs concurrent executions of one device's program on separate cores, and one
+    program is one compilation (a program committed to another CPU device is compiled again:
+    18.7 s measured for the coach's kernel). On other platforms program k runs on device k.
+
+    Why not `jax.shard_map` over a mesh of the devices (before 2026-12-17): XLA compiles the
+    partitioned program of a mesh of two or more devices with other fusions than the program of
+    one, and the minima moved by 1 ulp (the one-wheelset case) to 1.7 um (the coach); the plain
+    vmapped program gives each realisation the same bits at every width >= 2 (measured on the
+    coach, both contact tiers, widths 2-256; width 1 differs, XLA dropping the unit batch axis,
+    hence the minimum of 2) and at every lane position, so the results no longer depend on the
+    device count or the batch size (tests/test_scaleout.py).
+
+    **Arguments:** devices (default: all local devices of this process).
+    """
+
+    def __init__(self, devices=None):
+        devices = jax.local_devices() if devices is None else list(devices)
+        if not devices:
+            raise ValueError("devices = [] is not allowed; give at least one device (default: all local devices).")
+        self.devices = devices
+        self.count = len(devices)
+        self._pool = None
+
+    def _device(self, k: int):
+        return self.devices[0] if self.devices[0].platform == "cpu" else self.devices[k % self.count]
+
+    def map(self, program, start: int, keep: int, batch: int) -> list:
+        """program(indices) -> a tuple of arrays with a leading realisation axis, run on the
+        chunk [start, start + keep) of a chunk size `batch`; returns the outputs (numpy),
+        concatenated over the programs, at least `keep` rows."""
+        import concurrent.futures
+
+        import jax.numpy as jnp
+
+        width = max(2, -(-batch // self.count))
+        starts = [start + k * width for k in range(self.count) if k * width < keep]
+
+        def run(k):
+            idx = jax.device_put(jnp.arange(starts[k], starts[k] + width), self._device(k))
+            return [np.asarray(x) for x in jax.block_until_ready(program(idx))]
+
+        if len(starts) == 1:
+            outs = [run(0)]
+        else:  # concurrent first calls compile once (JAX waits for the one compilation)
+            if self._pool is None:
+                self._pool = concurrent.futures.ThreadPoolExecutor(max_workers=self.count, thread_name_prefix="railjax")
+            outs = [f.result() for f in [self._pool.submit(run, k) for k in range(len(starts))]]
+        return [np.concatenate(parts) for parts in zip(*outs)]
+
+    def close(self) -> None:
+        """Stop the threads (programs still running finish in the background)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
 
 
 def gather_items(items: list, computed: dict, template: dict) -> dict:

@@ -150,43 +150,29 @@ lateral-displacement traces (T, W)."""
 
 
 @eqx.filter_jit
-def _chunk_kernel(vehicle, turnout, generator, key, indices, speed, duration, n_save, stride, options, creep_law, flange, mesh=None,
+def _chunk_kernel(vehicle, turnout, generator, key, indices, speed, duration, n_save, stride, options, creep_law, flange,
                   profile=None):
-    """The chunk's realisations `indices`, vmapped; with a mesh, split over its devices by
-    `jax.shard_map`, each device running its own (vmapped) solver loop."""
+    """The realisations `indices`, vmapped: one single-device program, the unit of work that
+    `railjax.distributed.Workers` runs concurrently (several of them make a chunk)."""
 
-    def run(args, idx):
-        vehicle, turnout, generator, key, speed, duration, profile = args
+    def one(index):
+        track = generator.realisation(turnout, key, index)
+        margin, u, status, steps, sides, safety = _crossing_margins(vehicle, track, speed, duration, n_save, options,
+                                                                    creep_law, flange, profile=profile, stride=stride)
+        min_ws = sides.min(axis=-1)
+        running, check = sides[:, ::2].min(), sides[:, 1::2].min()
+        return (min_ws.min(), min_ws, running, check, status, steps, *safety, margin, u)
 
-        def one(index):
-            track = generator.realisation(turnout, key, index)
-            margin, u, status, steps, sides, safety = _crossing_margins(vehicle, track, speed, duration, n_save, options,
-                                                                        creep_law, flange, profile=profile, stride=stride)
-            min_ws = sides.min(axis=-1)
-            running, check = sides[:, ::2].min(), sides[:, 1::2].min()
-            return (min_ws.min(), min_ws, running, check, status, steps, *safety, margin, u)
-
-        return jax.vmap(one)(idx)
-
-    args = (vehicle, turnout, generator, key, speed, duration, profile)
-    if mesh is None:
-        return run(args, indices)
-    dynamic, static = eqx.partition(args, eqx.is_array)
-    spec = jax.sharding.PartitionSpec
-    sharded = jax.shard_map(
-        lambda d, idx: run(eqx.combine(d, static), idx),
-        mesh=mesh, in_specs=(spec(), spec("realisation")), out_specs=spec("realisation"), check_vma=False,
-    )
-    return sharded(dynamic, indices)
+    return jax.vmap(one)(indices)
 
 
 UNDECIDED_BAND = 5.0e-6
 """m: a realisation whose minimum margin lies within this distance of 0 is counted as
 "undecided" beside P_STS (`undecided_bounds`): its verdict could turn under perturbations of that
-size. Measured (issue 14): the device count moves minima by 1 ulp (1e-16 m) and the chunk size by
-up to 1.7 um on the coach (benchmarks/levers.py), both from XLA compiling the program
-differently (benchmarks/README.md, "Device count"); 5 um covers them. float32 moves them further
-(tens of um, benchmarks/float32.py): give a wider band there."""
+size. The device count and the chunk size no longer move any minimum (the programs are the same
+single-device program, bit for bit: `railjax.distributed.Workers`); other step sequences do (PI
+against I control: up to 28 um, benchmarks/levers.py), and float32 by tens of um
+(benchmarks/float32.py): give a wider band there."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -376,8 +362,10 @@ def monte_carlo(
     traces (2 x trace_points x W floats per realisation, needed by the pointwise estimator and
     the figures); with False only the per-realisation minima and status are kept.
 
-    **Scale-out and long runs** (`railjax.distributed`): each chunk is split over `devices`
-    (default: all local devices) with `jax.shard_map`; in a multi-process run
+    **Scale-out and long runs** (`railjax.distributed`): each chunk is split into one program per
+    device of `devices` (default: all local devices; on CPU one per core), run concurrently
+    (`railjax.distributed.Workers`); the per-realisation results are the same bit for bit
+    whatever the device count and batch_size; in a multi-process run
     (`railjax.distributed.initialize`) every process computes its share of the chunks and all
     processes end with the whole result. checkpoint_dir: write each finished chunk there
     atomically and, when the same call is repeated after a crash, load the finished chunks
@@ -413,9 +401,7 @@ def monte_carlo(
     n, batch_size = int(n), int(batch_size)
     check_vehicle_on_track(vehicle, turnout, option_names={"track": "turnout"})
     stride = max(1, (n_save - 1) // max(trace_points - 1, 1))
-    mesh = distributed.local_mesh(devices)
-    n_devices = 1 if mesh is None else mesh.size
-    lanes = -(-batch_size // n_devices) * n_devices  # chunk shape: a multiple of the device count
+    workers = distributed.Workers(devices)
     settings = {
         "n": n,
         "batch_size": batch_size,
@@ -462,14 +448,15 @@ def monte_carlo(
             raise
     try:
         return _run(vehicle, turnout, generator, key, speeds_arr, n, batch_size, n_save, stride, keep_traces, options,
-                    creep_law, flange, mesh, n_devices, lanes, settings, provenance, store, progress, failure_policy, profile)
+                    creep_law, flange, workers, settings, provenance, store, progress, failure_policy, profile)
     finally:
+        workers.close()
         if lock is not None:
             lock.release()
 
 
 def _run(vehicle, turnout, generator, key, speeds_arr, n, batch_size, n_save, stride, keep_traces, options, creep_law,
-         flange, mesh, n_devices, lanes, settings, provenance, store, progress, failure_policy, profile=None) -> StsResult:
+         flange, workers, settings, provenance, store, progress, failure_policy, profile=None) -> StsResult:
     """The chunks of `monte_carlo` (computed, or loaded from `store`), gathered into a result."""
     n_wheelsets = int(np.asarray(wheelset_x_offsets(vehicle)).shape[0])
     n_trace = len(range(0, n_save, stride))
@@ -496,12 +483,10 @@ def _run(vehicle, turnout, generator, key, speeds_arr, n, batch_size, n_save, st
             bar.set_description(f"{who}{ms_to_kmh(speed):.0f} km/h" + ("" if compiled else ", compiling the crossing kernel…"))
             start = ci * batch_size
             keep = rows(ci)
-            idx = jnp.arange(start, start + lanes)  # static chunk shape; the tail is padded
-            raw = _chunk_kernel(
-                vehicle, turnout, generator, key, idx, jnp.asarray(speed), jnp.asarray(durations[si]),
-                n_save, stride, options, creep_law, flange, mesh, profile,
-            )
-            out = {name: np.asarray(value)[:keep] for name, value in zip(KERNEL_OUTPUTS, raw)}
+            args = (vehicle, turnout, generator, key)
+            rest = (jnp.asarray(speed), jnp.asarray(durations[si]), n_save, stride, options, creep_law, flange, profile)
+            raw = workers.map(lambda idx, args=args, rest=rest: _chunk_kernel(*args, idx, *rest), start, keep, batch_size)
+            out = {name: value[:keep] for name, value in zip(KERNEL_OUTPUTS, raw)}
             if not keep_traces:
                 out = {k: v for k, v in out.items() if k not in ("margin", "y")}
             if store is not None:
@@ -532,7 +517,7 @@ def _run(vehicle, turnout, generator, key, speeds_arr, n, batch_size, n_save, st
     stats = [sts_from_margins(m, s, failure_policy) for m, s in zip(results["min"], results["status"])]
     settings.update(
         mean_solver_steps=[float(np.mean(s)) for s in results["steps"]],
-        devices=n_devices,
+        devices=workers.count,
         processes=jax.process_count(),
         chunks_loaded_from_checkpoint=loaded,
     )
