@@ -88,16 +88,25 @@ def my_items(items: list, index: int | None = None, count: int | None = None) ->
     return items[index::count]
 
 
-class Workers:
-    """Runs a chunk of realisations as concurrent single-device programs, one per device.
+CPU_PROGRAM_WIDTH = 64
+"""Most realisations in one vmapped program on CPU (`Workers`). Measured
+(`benchmarks/program_width.py`, the coach at 300 km/h, 256 realisations on 2 cores, calls
+interleaved): programs of 32 / 64 / 128 lanes ran 89 / 93 / 90 crossings/s (conical tier, median
+of 5) and 64 / 63 / 60 (profile tier), differences within the machine's scatter; 64 is kept as
+the middle. The results do not depend on it (bit for bit, checked by the same script)."""
 
-    A chunk of `batch` realisations [start, start + batch) is cut into `count` programs of
-    `width = max(2, ceil(batch / count))` consecutive realisation indices (the last one padded
-    with the indices that follow; a program holding only padding is not run), each the same
-    vmapped program. On CPU every program runs on the first local device, from `count` threads:
-    XLA:CPU runs concurrent executions of one device's program on separate cores, and one
-    program is one compilation (a program committed to another CPU device is compiled again:
-    18.7 s measured for the coach's kernel). On other platforms program k runs on device k.
+
+class Workers:
+    """Runs a chunk of realisations as concurrent single-device programs.
+
+    A chunk of `batch` realisations [start, start + batch) is cut into programs of
+    `width = max(2, ceil(batch / count))` consecutive realisation indices, on CPU at most
+    `CPU_PROGRAM_WIDTH` (the last program padded with the indices that follow; a program holding
+    only padding is not run), each the same vmapped program, run by `count` threads (one per
+    device). On CPU every program runs on the first local device: XLA:CPU runs concurrent
+    executions of one device's program on separate cores, and one program is one compilation
+    (a program committed to another CPU device is compiled again: 18.7 s measured for the
+    coach's kernel). On other platforms program k runs on device k mod count.
 
     Why not `jax.shard_map` over a mesh of the devices (before 2026-12-17): XLA compiles the
     partitioned program of a mesh of two or more devices with other fusions than the program of
@@ -123,14 +132,17 @@ class Workers:
 
     def map(self, program, start: int, keep: int, batch: int) -> list:
         """program(indices) -> a tuple of arrays with a leading realisation axis, run on the
-        chunk [start, start + keep) of a chunk size `batch`; returns the outputs (numpy),
-        concatenated over the programs, at least `keep` rows."""
+        chunk [start, start + keep) of a chunk size `batch` (which sets the programs' width, so
+        that a run compiles one program); returns the outputs (numpy), concatenated over the
+        programs, at least `keep` rows."""
         import concurrent.futures
 
         import jax.numpy as jnp
 
         width = max(2, -(-batch // self.count))
-        starts = [start + k * width for k in range(self.count) if k * width < keep]
+        if self.devices[0].platform == "cpu":
+            width = max(2, min(width, CPU_PROGRAM_WIDTH))
+        starts = list(range(start, start + keep, width))
 
         def run(k):
             idx = jax.device_put(jnp.arange(starts[k], starts[k] + width), self._device(k))
