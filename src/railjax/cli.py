@@ -149,7 +149,8 @@ def _parser() -> argparse.ArgumentParser:
         "scale-out",
         "Chunks are split over all local JAX devices; on CPU railjax makes one device per core this process may "
         "run on (its affinity mask) unless JAX_NUM_CPU_DEVICES or XLA_FLAGS=--xla_force_host_platform_device_count "
-        "is set. Results depend on the device count or --batch-size only through roundoff (micrometres at most in the measured cases). For several processes "
+        "is set; the device count is the number of programs run at once. Per-realisation results are the same bit for bit "
+        "whatever the device count and --batch-size. For several processes "
         "give --coordinator/--num-processes/--process-id to each, or --distributed to auto-detect a SLURM/MPI job. "
         "Finished chunks are checkpointed in --out; rerunning the same command resumes.",
     )
