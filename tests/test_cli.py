@@ -18,6 +18,26 @@ def test_help_explains_every_command():
         assert flag in sim
 
 
+def test_sts_in_float32_records_its_precision_and_refuses_a_float64_resume(tmp_path, capsys):
+    # issue 14's float32 path as users start it (`railjax sts --precision float32`): the run is
+    # float32 throughout and says so, the calling process gets float64 back, and a float64 run
+    # pointed at the same directory is refused in one line instead of resuming the other
+    # precision's chunks (the slow tier compares the float32 numbers with float64's)
+    import jax
+
+    out = tmp_path / "f32"
+    args = ["sts", "--layout", "wheelset", "--contact", "conical", "--speeds-kmh", "300", "--realisations", "3",
+            "--seed", "0", "--out", str(out), "--quiet"]
+    assert main(args + ["--precision", "float32"]) == 0
+    assert jax.config.jax_enable_x64
+    data = json.loads((out / "results.json").read_text())
+    assert data["provenance"]["x64"] is False and data["results"][0]["status"] == "ok"
+    with pytest.raises(SystemExit) as refused:  # the entry point prints the message and exits 1
+        main(args)
+    message = str(refused.value.code)
+    assert message.startswith("railjax: ") and "\n" not in message and "different settings" in message and "x64" in message
+
+
 def test_simulate_writes_summary_and_figure(tmp_path, capsys):
     assert main(["simulate", "--speed-kmh", "200", "--out", str(tmp_path)]) == 0
     captured = capsys.readouterr()
