@@ -28,6 +28,8 @@ def test_sts_in_float32_records_its_precision_and_refuses_a_float64_resume(tmp_p
     out = tmp_path / "f32"
     args = ["sts", "--layout", "wheelset", "--contact", "conical", "--speeds-kmh", "300", "--realisations", "3",
             "--seed", "0", "--out", str(out), "--quiet"]
+    # a float64 run first, in this process: its cached traces must not leak into the float32 run
+    assert main(args[:-3] + ["--out", str(tmp_path / "f64"), "--quiet"]) == 0
     assert main(args + ["--precision", "float32"]) == 0
     assert jax.config.jax_enable_x64
     data = json.loads((out / "results.json").read_text())

@@ -486,12 +486,20 @@ def cmd_sts(args) -> int:
     import jax
 
     x64 = bool(jax.config.jax_enable_x64)
-    if args.precision == "float32":  # before anything is built: every array of the run is then float32
+    switch = args.precision == "float32" and x64
+    if switch:  # before anything is built: every array of the run is then float32
+        # JAX's in-memory traces of the other precision are dropped on each switch: reused across
+        # it, a cached trace mixed float64 into the float32 run ("lax.mul requires arguments to have
+        # the same dtypes"; a float64 `railjax sts` then a float32 one in one process,
+        # tests/test_cli.py). The persistent compilation cache keeps both precisions' programs.
+        jax.clear_caches()
         jax.config.update("jax_enable_x64", False)
     try:
         return _sts_run(args)
     finally:  # main() called in a Python process (e.g. a test) gets its precision back
-        jax.config.update("jax_enable_x64", x64)
+        if switch:
+            jax.config.update("jax_enable_x64", x64)
+            jax.clear_caches()
 
 
 def _sts_run(args) -> int:
