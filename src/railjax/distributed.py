@@ -1,7 +1,7 @@
 """Scale-out of the Monte Carlo over devices and processes with JAX's own runtime.
 
-* Devices: `monte_carlo` splits every chunk of realisations into one vmapped single-device
-  program per device and runs them concurrently (`Workers`), so each runs its own solver loop
+* Devices: `monte_carlo` cuts every chunk of realisations into vmapped single-device programs
+  and runs them concurrently, one at a time per device (`Workers`), each with its own solver loop
   (an auto-sharded while loop would synchronise the devices at every step; diffrax issue 407).
   On CPU, importing railjax makes one XLA device of every core the process may run on
   (`use_all_cores`: its affinity mask), unless the user chose already: `JAX_NUM_CPU_DEVICES=k`
@@ -125,10 +125,11 @@ class Workers:
             raise ValueError("devices = [] is not allowed; give at least one device (default: all local devices).")
         self.devices = devices
         self.count = len(devices)
+        self._cpu = devices[0].platform == "cpu"
         self._pool = None
 
     def _device(self, k: int):
-        return self.devices[0] if self.devices[0].platform == "cpu" else self.devices[k % self.count]
+        return self.devices[0] if self._cpu else self.devices[k % self.count]
 
     def map(self, program, start: int, keep: int, batch: int) -> list:
         """program(indices) -> a tuple of arrays with a leading realisation axis, run on the
@@ -140,7 +141,7 @@ class Workers:
         import jax.numpy as jnp
 
         width = max(2, -(-batch // self.count))
-        if self.devices[0].platform == "cpu":
+        if self._cpu:
             width = max(2, min(width, CPU_PROGRAM_WIDTH))
         starts = list(range(start, start + keep, width))
 

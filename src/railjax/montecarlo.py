@@ -362,9 +362,9 @@ def monte_carlo(
     traces (2 x trace_points x W floats per realisation, needed by the pointwise estimator and
     the figures); with False only the per-realisation minima and status are kept.
 
-    **Scale-out and long runs** (`railjax.distributed`): each chunk is split into one program per
-    device of `devices` (default: all local devices; on CPU one per core), run concurrently
-    (`railjax.distributed.Workers`); the per-realisation results are the same bit for bit
+    **Scale-out and long runs** (`railjax.distributed`): each chunk is cut into single-device
+    programs run concurrently, one at a time per device of `devices` (default: all local
+    devices; on CPU one per core; `railjax.distributed.Workers`); the per-realisation results are the same bit for bit
     whatever the device count and batch_size; in a multi-process run
     (`railjax.distributed.initialize`) every process computes its share of the chunks and all
     processes end with the whole result. checkpoint_dir: write each finished chunk there
@@ -483,9 +483,9 @@ def _run(vehicle, turnout, generator, key, speeds_arr, n, batch_size, n_save, st
             bar.set_description(f"{who}{ms_to_kmh(speed):.0f} km/h" + ("" if compiled else ", compiling the crossing kernel…"))
             start = ci * batch_size
             keep = rows(ci)
-            args = (vehicle, turnout, generator, key)
-            rest = (jnp.asarray(speed), jnp.asarray(durations[si]), n_save, stride, options, creep_law, flange, profile)
-            raw = workers.map(lambda idx, args=args, rest=rest: _chunk_kernel(*args, idx, *rest), start, keep, batch_size)
+            v, d = jnp.asarray(speed), jnp.asarray(durations[si])
+            raw = workers.map(lambda idx: _chunk_kernel(vehicle, turnout, generator, key, idx, v, d, n_save, stride, options,
+                                                        creep_law, flange, profile), start, keep, batch_size)
             out = {name: value[:keep] for name, value in zip(KERNEL_OUTPUTS, raw)}
             if not keep_traces:
                 out = {k: v for k, v in out.items() if k not in ("margin", "y")}
