@@ -9,9 +9,7 @@ to resume.
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
 import re
 import sys
 import time
