@@ -93,3 +93,42 @@ def test_crossing_minimum_margin_equals_a_fine_grid_refinement(turnout):
     sampled = r.margin_trace[0].min(axis=(1, 2))
     assert np.all(r.min_margin[0] <= sampled + 1e-9)
     assert np.max(sampled - reference) > 5 * np.max(np.abs(r.min_margin[0] - reference))
+
+
+@pytest.mark.parametrize("contact", ["conical", "profile"])
+def test_side_margin_rates_equal_forward_mode_derivative(turnout, contact):
+    """`side_margins_and_rates` (the Monte Carlo's refinement signal: the rates from the track's
+    slopes, by hand) against JAX's forward-mode derivative of `side_margins` along (1, dq/dt),
+    an independent differentiation of the same positions: on a random-gauge realisation of the
+    default turnout (coach, the gauge, check clearances and alignment varying under each
+    wheelset), and for the profile tier on a track whose rail inclination changes along x (its
+    slope enters the two-point onset's rate), at instants across the crossing and a decelerating
+    vehicle (dx/dt = V(t))."""
+    import equinox as eqx
+
+    from railjax.track import IndependentNormalGauge
+    from railjax.vehicle import VehicleDynamics
+
+    coach = railjax.Vehicle.default()
+    track = IndependentNormalGauge().realisation(turnout, jax.random.key(5), 3)
+    if contact == "profile":  # 1:40 rails, vertical between 40 and 80 m (the track's interpolation makes the transitions)
+        x = np.asarray(track.x)
+        slope = np.where((x > 40.0) & (x < 80.0), 0.0, 0.025)
+        track = eqx.tree_at(lambda t: t.inclination, track, jnp.asarray(slope), is_leaf=lambda v: v is None)
+    dyn = VehicleDynamics.build(coach, track, railjax.kmh_to_ms(250.0), contact=contact, deceleration=1.5)
+    n = dyn.n_dof
+    key = jax.random.key(0)
+    signal = eqx.filter_jit(VehicleDynamics.side_margins_and_rates)
+    checked = 0
+    for k, t in enumerate(np.linspace(0.05, 1.6, 9)):
+        y = jnp.concatenate([2e-3 * jax.random.normal(jax.random.fold_in(key, k), (n,)),
+                             5e-2 * jax.random.normal(jax.random.fold_in(key, 100 + k), (n,))])
+        t = jnp.asarray(t)
+        values, rates = signal(dyn, t, y)
+        want_values, want_rates = jax.jvp(dyn.side_margins, (t, y[:n]), (jnp.ones_like(t), y[n:]))
+        np.testing.assert_allclose(np.asarray(values), np.asarray(want_values), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(np.asarray(rates), np.asarray(want_rates), rtol=1e-10, atol=1e-12)
+        checked += int(np.any(np.abs(np.asarray(want_rates)) > 1e-3))
+    assert checked >= 5  # the rates are not trivially zero
+    if contact == "profile":
+        assert dyn.profile.inclinations == (0.0, 0.025)

@@ -71,9 +71,6 @@ def _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_la
         finite = jnp.all(jnp.isfinite(margin)) & jnp.all(jnp.isfinite(u))
         return margin, u, status_code(sol.result, finite), sol.stats["num_accepted_steps"], min_sides, None
 
-    def sides_and_rates(t, y):  # the four side margins (W, 4) and their time derivatives
-        return jax.jvp(dynamics.side_margins, (t, y[:n]), (jnp.ones_like(t), y[n:]))
-
     def trace(t, y, args):
         q = y[:n]
         return dynamics.side_margins(t, q).min(axis=-1), dynamics.lateral_displacement(t, q)
@@ -86,7 +83,8 @@ def _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_la
     coarse = jnp.linspace(0.0, 1.0, (n_save - 1) // SAFETY_STRIDE + 1)
     saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=unit[::stride] * duration, fn=trace),
                                   diffrax.SubSaveAt(ts=coarse * duration, fn=contact)], solver_state=True)
-    solver = RefinedMinimum(options.solver, sides_and_rates, REFINE_SUBSTEPS)
+    # the four side margins (W, 4) and their time derivatives
+    solver = RefinedMinimum(options.solver, dynamics.side_margins_and_rates, REFINE_SUBSTEPS)
     # nothing here is differentiated in reverse: plain while loops (diffrax.ForwardMode) trace and
     # compile in a fraction of the checkpointed loops' time (benchmarks/README.md)
     adjoint = adjoint or diffrax.ForwardMode()

@@ -57,6 +57,8 @@ class TrackPoint(eqx.Module):
     stiffness: Array  # (..., 2) N/m, left/right point stiffness
     check_clearance: Array  # (..., 2) m, left/right check-rail clearance
     inclination: Array | None = None  # -, rail inclination slope (None: the contact tier's own)
+    check_clearance_slope: Array | None = None  # (..., 2) m/m, d(check_clearance)/dx
+    inclination_slope: Array | None = None  # 1/m, d(inclination)/dx (None with the inclination)
 
 
 class Track(eqx.Module):
@@ -182,6 +184,8 @@ class Track(eqx.Module):
             stiffness=f[..., 3:5],
             check_clearance=f[..., 5:7],
             inclination=None if self.inclination is None else f[..., 7],
+            check_clearance_slope=df[..., 5:7],
+            inclination_slope=None if self.inclination is None else df[..., 7],
         )
 
     @property

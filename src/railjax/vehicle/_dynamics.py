@@ -200,6 +200,41 @@ class VehicleDynamics(eqx.Module):
         onset = self._two_point_onset(tp)
         return jnp.stack([onset[:, 0] - u, tp.check_clearance[:, 0] - u, onset[:, 1] + u, tp.check_clearance[:, 1] + u], axis=-1)
 
+    def side_margins_and_rates(self, t, y) -> tuple[Float[Array, "w 4"], Float[Array, "w 4"]]:
+        """`side_margins` at time t (s) and state y = (q, dq/dt), and their time derivatives (m/s):
+        d/dt of each margin from one track lookup and its slopes along x (dx/dt = V(t)),
+
+            d(onset - u)/dt = d(onset)/dG V G'(x) [+ d(onset)/d(inclination) V i'(x)] - (dy/dt - V y_c'(x)),
+            d(c - u)/dt = V c'(x) - (dy/dt - V y_c'(x)),
+
+        (y_c the alignment, c a check-rail clearance; the right-hand margins with +u). The same
+        as the forward-mode derivative of `side_margins` along (1, dq/dt) (checked in
+        tests/test_extremum.py), without pushing tangents through the whole track lookup: the
+        Monte Carlo's refined minimum evaluates this four times per solver step."""
+        n = self.layout.n_dof
+        ws = self.layout.wheelsets
+        lateral = self._wheelset_lateral_dofs()
+        V = self.speed_at(t)
+        tp = self.track.at(self.position_at(t) + self.body_x_offsets()[ws])
+        u = y[lateral] - tp.alignment
+        ud = y[n + lateral] - V * tp.alignment_slope
+        incl = self._inclination(tp) if self.contact == "profile" else None
+        if incl is None:
+            onset, onset_rate = jax.jvp(lambda g: self._two_point_onset(tp, gauge=g), (tp.gauge,), (V * tp.gauge_slope,))
+        else:
+            onset, onset_rate = jax.jvp(lambda g, i: self._two_point_onset(tp, gauge=g, inclination=i), (tp.gauge, incl),
+                                        (V * tp.gauge_slope, V * tp.inclination_slope))
+        check, check_rate = tp.check_clearance, V * tp.check_clearance_slope
+        values = jnp.stack([onset[:, 0] - u, check[:, 0] - u, onset[:, 1] + u, check[:, 1] + u], axis=-1)
+        rates = jnp.stack([onset_rate[:, 0] - ud, check_rate[:, 0] - ud, onset_rate[:, 1] + ud, check_rate[:, 1] + ud], axis=-1)
+        return values, rates
+
+    def _wheelset_lateral_dofs(self) -> np.ndarray:
+        """Index in q of each wheelset's lateral displacement (static)."""
+        lay = self.layout
+        index = {(int(b), int(c)): k for k, (b, c) in enumerate(zip(lay.dof_body, lay.dof_component))}
+        return np.array([index[(int(w), Y)] for w in lay.wheelsets], dtype=np.int32)
+
     def lateral_displacement(self, t, q) -> Float[Array, "w"]:
         """Each wheelset's lateral displacement relative to the track centre line u, m."""
         lay = self.layout
@@ -208,13 +243,15 @@ class VehicleDynamics(eqx.Module):
         pose = jnp.zeros((len(lay.bodies), 6), dtype=q.dtype).at[lay.dof_body, lay.dof_component].set(q)
         return pose[ws, Y] - tp.alignment
 
-    def _two_point_onset(self, tp) -> Float[Array, "w 2"]:
+    def _two_point_onset(self, tp, gauge=None, inclination=None) -> Float[Array, "w 2"]:
         """Lateral displacement towards each rail at which the wheel's second contact, on the
         flange, begins, m: the profiles' two-point onset at the local gauge, or for the conical
-        tier the flangeway clearance (G - S_w) / 2."""
+        tier the flangeway clearance (G - S_w) / 2. gauge / inclination replace the track
+        point's (`side_margins_and_rates` differentiates through them)."""
+        gauge = tp.gauge if gauge is None else gauge
         if self.contact == "profile":
-            return self.profile.two_point_offset(tp.gauge, self._inclination(tp))
-        gap = 0.5 * (tp.gauge - self.vehicle.flange_face_distance)
+            return self.profile.two_point_offset(gauge, self._inclination(tp) if inclination is None else inclination)
+        gap = 0.5 * (gauge - self.vehicle.flange_face_distance)
         return jnp.stack([gap, gap], axis=-1)
 
     def _inclination(self, tp):
