@@ -1,11 +1,13 @@
 """Monte-Carlo throughput of railjax against peer implementations, measured in one run.
 
 Usage: python benchmarks/monte_carlo.py [--quick] [--sizes 256 1024 4096] [--speed-kmh 300]
-                                        [--repeats 1] [--json OUT.json]
+                                        [--contact profile|conical] [--repeats 1] [--json OUT.json]
 (about 12 min on 2 cores; --quick: n = 64, 128, under 2 min)
 
-The quantity: per gauge realisation of the default turnout (`IndependentNormalGauge`, the
-realisation k of fold_in(key, k)), one crossing of the default coach at constant speed and its
+The quantity: per gauge realisation of the default turnout (`IndependentNormalGauge` at the
+contact tier's calibrated std, the realisation k of fold_in(key, k)), one crossing of the
+default coach at constant speed in the contact tier `--contact` (default: the profile tier,
+what `railjax sts` runs; every peer runs the same tier), and its
 minimum flange margin per wheelset: railjax refines it along its steps (`railjax.monte_carlo`),
 the peers take the smallest of 1001 saved instants (railjax does more work per crossing).
 Methods (benchmarks/peers/, identical equations of motion and realisations):
@@ -99,6 +101,8 @@ def main():
     p.add_argument("--quick", action="store_true", help="small sizes and fewer realisations (< 2 min)")
     p.add_argument("--sizes", type=int, nargs="+", default=None, help="numbers of realisations (default 256 1024 4096)")
     p.add_argument("--speed-kmh", type=float, default=300.0)
+    p.add_argument("--contact", choices=("profile", "conical"), default="profile",
+                   help="contact tier of every method (default: profile, `railjax sts`'s default)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--accuracy-realisations", type=int, default=None, help="default 8 (quick: 2)")
     p.add_argument("--substeps", type=int, nargs="+", default=None,
@@ -118,18 +122,23 @@ def main():
     vehicle, turnout = railjax.Vehicle.default("coach"), railjax.Turnout.default()
     speed = railjax.kmh_to_ms(args.speed_kmh)
     key = jax.random.key(args.seed)
-    problem = common.build_problem(vehicle, turnout, speed)
+    contact = args.contact
+    std = railjax.track.CALIBRATED_GAUGE_STD_PROFILE if contact == "profile" else railjax.track.CALIBRATED_GAUGE_STD
+    generator = railjax.IndependentNormalGauge(std=std)
+    problem = common.build_problem(vehicle, turnout, speed, contact=contact)
     common.initial_state_check(problem)
     duration, n_save = problem.duration, common.N_SAVE
     print(f"railjax Monte Carlo throughput vs peers: {vehicle.layout} over '{turnout.name}' at {args.speed_kmh:g} km/h, "
-          f"{duration:.4f} s per crossing, min margin over {n_save} saved instants")
+          f"{duration:.4f} s per crossing, {contact} contact tier (gauge std {std * 1e3:.3f} mm), min margin over {n_save} "
+          "saved instants")
     info = machine()
     print(f"machine: {info['cpu']}, {info['cores']} cores (numba threads {info['numba_threads']})")
     compile_s = {}
 
     # ------------------------------------------------------------------ railjax: compile, first size
     def mc(n):
-        r = railjax.monte_carlo(vehicle, turnout, [speed], n, key, batch_size=batch, progress=False, keep_traces=False)
+        r = railjax.monte_carlo(vehicle, turnout, [speed], n, key, batch_size=batch, progress=False, keep_traces=False,
+                                contact=contact, generator=generator)
         return r.min_margin_per_wheelset[0], r.status[0], r.settings["mean_solver_steps"][0]
 
     (warm_min, _, warm_steps), first = _timed(lambda: mc(batch))
@@ -141,7 +150,7 @@ def main():
     # like with like: every method's minimum over the same n_save saved instants (the peers sample;
     # railjax's Monte Carlo refines its minimum between them, a further correction of up to
     # 0.16 mm that the peers do not make: its throughput below includes that work)
-    acc = dict(progress=False, keep_traces=True, n_save=n_save, trace_points=n_save)
+    acc = dict(progress=False, keep_traces=True, n_save=n_save, trace_points=n_save, contact=contact, generator=generator)
     ref = railjax.monte_carlo(vehicle, turnout, [speed], n_acc, key, options=REFERENCE_OPTIONS, **acc)
     ref_trace = ref.margin_trace[0]
     ref_min = ref_trace.min(axis=1)
@@ -153,7 +162,7 @@ def main():
                  "min_margin_error_um": _um(np.abs(rj.margin_trace[0].min(axis=1) - ref_min).max()),
                  "trace_error_um": _um(np.abs(rj.margin_trace[0] - ref_trace).max()),
                  "refined_min_error_um": _um(np.abs(rj.min_margin_per_wheelset[0] - ref.min_margin_per_wheelset[0]).max())})
-    Tr_acc = common.realisation_arrays(turnout, key, np.arange(n_acc))
+    Tr_acc = common.realisation_arrays(turnout, key, np.arange(n_acc), generator)
     (_, _, _), compile_s["numba_first_call_s"] = _timed(  # compile, or load numba's cache
         lambda: numba_rk4.run(problem, Tr_acc[:1], substeps_list[0]))
     for m in substeps_list:
@@ -206,9 +215,10 @@ def main():
           f"{chosen['steps_per_crossing']} steps), error {chosen['min_margin_error_um']:.3f} um <= railjax default {target:.3f} um")
 
     # ------------------------------------------------------------------ warm-up of the peers
-    common.realisation_chunks(turnout, key, batch, batch)  # compile the realisations' chunk shape
+    common.realisation_chunks(turnout, key, batch, batch, generator)  # compile the realisations' chunk shape
+    scan = dict(batch_size=batch, generator=generator, contact=contact)
     (_, _, _), compile_s["scan_first_call_s"] = _timed(
-        lambda: scan_rk4.run(vehicle, turnout, speed, duration, batch, key, substeps, batch_size=batch))
+        lambda: scan_rk4.run(vehicle, turnout, speed, duration, batch, key, substeps, **scan))
 
     # ------------------------------------------------------------------ throughput
     print(f"\nthroughput (crossings per second, wall time, best of {repeats}; chunks of {batch} for railjax and scan; "
@@ -216,11 +226,11 @@ def main():
     table = []
     for n in sizes:
         def numba_all(n=n):
-            Tr = common.realisation_chunks(turnout, key, n, batch)  # realisations included in the time
+            Tr = common.realisation_chunks(turnout, key, n, batch, generator)  # realisations included in the time
             return numba_rk4.run(problem, Tr, substeps)
 
         methods = {"railjax": lambda n=n: mc(n), "numba": numba_all,
-                   "scan": lambda n=n: scan_rk4.run(vehicle, turnout, speed, duration, n, key, substeps, batch_size=batch)}
+                   "scan": lambda n=n: scan_rk4.run(vehicle, turnout, speed, duration, n, key, substeps, **scan)}
         times = {name: [] for name in methods}
         out = {}
         for _ in range(repeats):  # rounds over the methods (the machine is shared: best of the rounds)
@@ -247,7 +257,7 @@ def main():
               f"{row['p_stable_numba']:.3f} / {row['p_stable_scan']:.3f}")
 
     # solve_ivp on a subset
-    Tr_ivp = common.realisation_arrays(turnout, key, np.arange(n_ivp))
+    Tr_ivp = common.realisation_arrays(turnout, key, np.arange(n_ivp), generator)
     ivp_times = []
     for _ in range(repeats):
         (_, _, ivp_ok2, ivp_nfev2), t = _timed(lambda: solve_ivp_loop.run(problem, Tr_ivp))
@@ -260,7 +270,7 @@ def main():
 
     # solve_ivp as most users write it first: the same right-hand side as plain Python (the numba
     # port run with NUMBA_DISABLE_JIT=1, in a child process), on 1 realisation
-    py = _solve_ivp_plain_python(args.speed_kmh, args.seed)
+    py = _solve_ivp_plain_python(args.speed_kmh, args.seed, contact, std)
     print(f"  solve_ivp, plain-Python right-hand side (1 realisation): {1.0 / py['s']:.3f}/s ({py['s']:.1f} s, "
           f"{py['nfev']:.0f} RHS evaluations, {1e6 * py['rhs_s']:.0f} us per evaluation)")
 
@@ -286,7 +296,8 @@ def main():
         "versions": versions(),
         "settings": {"quick": q, "vehicle": vehicle.layout, "turnout": turnout.name, "speed_kmh": args.speed_kmh,
                      "speed_m_s": speed, "duration_s": duration, "n_save": n_save, "seed": args.seed,
-                     "sizes": sizes, "batch_size": batch, "generator": "IndependentNormalGauge()",
+                     "sizes": sizes, "batch_size": batch, "contact": contact,
+                     "generator": f"IndependentNormalGauge(std={std!r})",
                      "railjax_options": {"solver": "Tsit5", "rtol": MC_SOLVER_OPTIONS.rtol, "atol": MC_SOLVER_OPTIONS.atol,
                                          "dtmax": MC_SOLVER_OPTIONS.dtmax},
                      "reference_options": {"rtol": REFERENCE_OPTIONS.rtol, "atol": REFERENCE_OPTIONS.atol},
@@ -318,12 +329,12 @@ sys.path.insert(0, {root!r})
 import jax, numpy as np, railjax
 from benchmarks.peers import common, numba_rk4, solve_ivp_loop
 vehicle, turnout = railjax.Vehicle.default(), railjax.Turnout.default()
-problem = common.build_problem(vehicle, turnout, railjax.kmh_to_ms({speed_kmh}))
-Tr = common.realisation_arrays(turnout, jax.random.key({seed}), np.arange(1))
+problem = common.build_problem(vehicle, turnout, railjax.kmh_to_ms({speed_kmh}), contact={contact!r})
+Tr = common.realisation_arrays(turnout, jax.random.key({seed}), np.arange(1), railjax.IndependentNormalGauge(std={std!r}))
 y = problem.y0
 t0 = time.perf_counter()
 for _ in range(50):
-    numba_rk4.rhs_alloc(0.1, y, problem.P, problem.I, problem.E, problem.Tc, np.ascontiguousarray(Tr[0]))
+    numba_rk4.rhs_alloc(0.1, y, problem.P, problem.I, problem.E, problem.Tc, np.ascontiguousarray(Tr[0]), problem.G)
 rhs_s = (time.perf_counter() - t0) / 50
 t0 = time.perf_counter()
 mins, _, ok, nfev = solve_ivp_loop.run(problem, Tr)
@@ -332,13 +343,13 @@ print(json.dumps({{"s": time.perf_counter() - t0, "nfev": nfev, "ok": bool(ok.al
 """
 
 
-def _solve_ivp_plain_python(speed_kmh: float, seed: int) -> dict:
+def _solve_ivp_plain_python(speed_kmh: float, seed: int, contact: str, std: float) -> dict:
     """solve_ivp with the port's right-hand side interpreted by Python (NUMBA_DISABLE_JIT=1):
     the same code, the same equations, what a user gets who writes them in Python first."""
     import subprocess
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    code = _PLAIN_PYTHON_CHILD.format(root=root, speed_kmh=speed_kmh, seed=seed)
+    code = _PLAIN_PYTHON_CHILD.format(root=root, speed_kmh=speed_kmh, seed=seed, contact=contact, std=std)
     out = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, NUMBA_DISABLE_JIT="1"),
                          capture_output=True, text=True, check=True).stdout
     return json.loads(out.strip().splitlines()[-1])

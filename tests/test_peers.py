@@ -91,11 +91,21 @@ def test_realisations_are_railjax(turnout, realisations):
     np.testing.assert_array_equal(realisations[1, common.TR_CCR], np.asarray(track.check_clearance_right))
 
 
-def test_numba_rhs_is_vehicle_dynamics_evaluate(coach, turnout, problem, realisations):
-    """(a) identical equations: dy/dt and margins at random states, times and a realisation."""
+@pytest.fixture(scope="module")
+def profile_problem(coach, turnout):
+    p = common.build_problem(coach, turnout, SPEED, contact="profile")
+    common.initial_state_check(p)
+    return p
+
+
+@pytest.mark.parametrize("contact", ["conical", "profile"])
+def test_numba_rhs_is_vehicle_dynamics_evaluate(coach, turnout, problem, profile_problem, realisations, contact):
+    """(a) identical equations: dy/dt and margins at random states, times and a realisation, in
+    both contact tiers (the profile tier: railjax's own tables, the lookups ported)."""
     numba_rk4, _ = _numba()
+    problem = problem if contact == "conical" else profile_problem
     track = railjax.IndependentNormalGauge().realisation(turnout, jax.random.key(KEY), REALISATIONS[1])
-    dynamics = railjax.VehicleDynamics.build(coach, track, SPEED)
+    dynamics = railjax.VehicleDynamics.build(coach, track, SPEED, contact=contact)
     rng = np.random.default_rng(0)
     n = problem.n_dof
     k = 12
@@ -133,3 +143,22 @@ def test_solve_ivp_peer_agrees_with_railjax(problem, realisations, railjax_min_m
     m, _, ok, _ = solve_ivp_loop.run(problem, realisations[:1])  # one realisation: the loop is slow
     assert ok.all()
     np.testing.assert_allclose(m, railjax_min_margins[:1], rtol=0, atol=PEER_TOLERANCE)
+
+
+def test_numba_peer_agrees_with_railjax_in_the_profile_tier(coach, turnout, profile_problem):
+    """(c) in the profile tier (`railjax sts`'s default, at its calibrated gauge std), realisations
+    0 and 1 over the whole crossing: the ported table lookups integrated by RK4 against
+    railjax's Monte Carlo at its saved instants, within the integrators' errors (railjax default
+    0.14 um, RK4 at 0.84 ms 0.03 um against rtol 1e-9 on these two: `monte_carlo.py --quick`)."""
+    numba_rk4, _ = _numba()
+    generator = railjax.IndependentNormalGauge(std=railjax.track.CALIBRATED_GAUGE_STD_PROFILE)
+    r = railjax.monte_carlo(coach, turnout, [SPEED], len(REALISATIONS), jax.random.key(KEY), progress=False,
+                            keep_traces=True, trace_points=common.N_SAVE, contact="profile", generator=generator)
+    assert np.all(r.status == 0)
+    sampled = r.margin_trace[0].min(axis=1)
+    Tr = common.realisation_arrays(turnout, jax.random.key(KEY), np.asarray(REALISATIONS), generator)
+    m, _, ok = numba_rk4.run(profile_problem, Tr, common.DEFAULT_SUBSTEPS)
+    assert ok.all()
+    np.testing.assert_allclose(m, sampled, rtol=0, atol=PEER_TOLERANCE)
+    # the gauge acts on the dynamics in this tier: the two realisations' minima differ
+    assert np.abs(m[0] - m[1]).max() > 5 * PEER_TOLERANCE

@@ -42,11 +42,21 @@ P_F11, P_F22, P_F23, P_F33 = 14, 15, 16, 17  # Kalker coefficients at Q0 (refere
 P_E11, P_E22, P_E23, P_E33 = 18, 19, 20, 21  # load exponents (2/3, 2/3, 1, 4/3; 0 when fixed)
 P_XSTART, P_DX, P_DAMP, P_RHD, P_KREF_L, P_KREF_R = 22, 23, 24, 25, 26, 27
 P_GAMMA0 = 28  # tread contact angle
-P_NSCALAR = 29  # then: W wheelset x offsets, n_dof masses
+# profile tier: the contact table's grids (y0, y step, gauge0, gauge step), Kalker's table axis
+# (s0, spacing), (Q0 / E*)^(2/3) (a b = area factor x this at Q0) and the shear modulus G
+P_Y0, P_YSTEP, P_G0, P_GSTEP, P_KS0, P_KH, P_AB0, P_GMOD = 29, 30, 31, 32, 33, 34, 35, 36
+P_NSCALAR = 37  # then: W wheelset x offsets, n_dof masses
 
 # I: integers (sizes and flags first, then the index lists)
 I_NDOF, I_NB, I_NW, I_NE, I_SMOOTH, I_SATURATE, I_NSAMP = 0, 1, 2, 3, 4, 5, 6
-I_NSCALAR = 7  # then: dof_body (n), dof_component (n), wheelset bodies (W), element lower (ne), upper (ne)
+I_PROFILE, I_NY, I_NG, I_NKS = 7, 8, 9, 10  # contact tier (1: profile) and the profile tables' sizes
+I_NSCALAR = 11  # then: dof_body (n), dof_component (n), wheelset bodies (W), element lower (ne), upper (ne)
+
+# G: the profile tier's tables (`railjax.contact.ProfileGeometry`, one inclination), a tuple
+# (running table (cells, F, 16) in `_cell_table` layout; two-point onset (n_gauge, 2, 2):
+# [gauge node, value | slope, side]; Kalker's C_ij at the vehicle's nu (n_s, 4)); the conical
+# tier passes placeholders of the same ranks
+F_DELTA_R, F_GAMMA, F_KALKER_S, F_HERTZ_AREA, F_ROLL, F_RISE = 0, 2, 4, 6, 8, 9  # running table's fields
 
 # E: per suspension element, 13 floats: r_lower (3), r_upper (3), k (3), c (3), preload
 E_RLO, E_RUP, E_K, E_C, E_PRE = 0, 3, 6, 9, 12
@@ -58,7 +68,8 @@ TR_GAUGE, TR_CCL, TR_CCR = 0, 1, 2
 # wheelset scratch row (Q_*: columns of the per-wheelset scratch)
 Q_U, Q_UD, Q_PSI, Q_PSID, Q_ROLL, Q_ROLLRATE, Q_CLL, Q_CLR = 0, 1, 2, 3, 4, 5, 6, 7
 Q_VERT, Q_VERTRATE, Q_KL, Q_KR, Q_V = 8, 9, 10, 11, 12
-Q_NCOL = 13
+Q_DRL, Q_DRR, Q_GL, Q_GR, Q_KSL, Q_KSR, Q_AL, Q_AR, Q_RISE, Q_RISERATE = 13, 14, 15, 16, 17, 18, 19, 20, 21, 22
+Q_NCOL = 23
 
 DEFAULT_SPEED = railjax.kmh_to_ms(300.0)
 DEFAULT_SUBSTEPS = 2
@@ -87,23 +98,29 @@ class Problem:
     turnout: object  # the railjax.Track
     creep_law: str
     flange: str
+    G: tuple = ()  # the profile tier's tables (see G above)
+    contact: str = "conical"
 
 
 def _f(x) -> float:
     return float(np.asarray(x))
 
 
-def build_problem(vehicle, turnout, speed=DEFAULT_SPEED, *, duration=None, creep_law="linear", flange="smooth") -> Problem:
+def build_problem(vehicle, turnout, speed=DEFAULT_SPEED, *, duration=None, creep_law="linear", flange="smooth",
+                  contact="conical") -> Problem:
     """Flat arrays of `vehicle` (any layout) running at `speed` (m/s) over `turnout`.
 
     Parameters are read by name (`vehicle.get`); the topology is railjax's layout table; the
     start position is railjax's (`x0 = x_start + rear overhang`, `VehicleDynamics.build`);
-    duration defaults to `railjax.simulate.default_duration`.
+    duration defaults to `railjax.simulate.default_duration`. contact="profile": railjax's
+    default profile table for the turnout (`resolve_profile`, S1002 / 60E1; one inclination).
     """
     if creep_law not in ("linear", "vermeulen_johnson"):
         raise ValueError(f"creep_law = {creep_law!r} is not allowed")
     if flange not in ("smooth", "hard"):
         raise ValueError(f"flange = {flange!r} is not allowed")
+    if contact not in ("conical", "profile"):
+        raise ValueError(f"contact = {contact!r} is not allowed")
     g = vehicle.get
     lay = make_layout(vehicle.layout)
     nb = len(lay.bodies)
@@ -170,10 +187,11 @@ def build_problem(vehicle, turnout, speed=DEFAULT_SPEED, *, duration=None, creep
     P[P_KREF_L], P[P_KREF_R] = _f(turnout.stiffness_left[0]), _f(turnout.stiffness_right[0])
     P[P_NSCALAR:P_NSCALAR + W] = offsets[ws]
     P[P_NSCALAR + W:] = mass
+    G, sizes = _profile_tables(vehicle, turnout, P) if contact == "profile" else (_NO_TABLES, (0, 0, 0))
 
     I = np.concatenate([
         np.array([n, nb, W, len(lay.elements), int(flange == "smooth"), int(creep_law == "vermeulen_johnson"),
-                  turnout.n_samples], dtype=np.int64),
+                  turnout.n_samples, int(contact == "profile"), *sizes], dtype=np.int64),
         dof_body, dof_comp, ws, lower, upper,
     ]).astype(np.int64)
 
@@ -187,12 +205,42 @@ def build_problem(vehicle, turnout, speed=DEFAULT_SPEED, *, duration=None, creep
         duration = default_duration(vehicle, turnout, float(speed))
     return Problem(P=P, I=I, E=E, Tc=np.ascontiguousarray(Tc), Tr0=np.ascontiguousarray(Tr0), y0=y0,
                    duration=float(duration), speed=float(speed), n_dof=n, n_wheelsets=W, n_bodies=nb,
-                   vehicle=vehicle, turnout=turnout, creep_law=creep_law, flange=flange)
+                   vehicle=vehicle, turnout=turnout, creep_law=creep_law, flange=flange, G=G, contact=contact)
+
+
+_NO_TABLES = (np.zeros((1, 1, 16)), np.zeros((2, 2, 2)), np.zeros((2, 4)))
+
+
+def _profile_tables(vehicle, turnout, P):
+    """The profile tier's tables (G) and sizes (n_y, n_gauge, n_s); fills P's profile scalars.
+
+    railjax's own default table (`resolve_profile`) and Kalker's table (`kalker_table`) as data:
+    the peer ports the lookups (bicubic patch, cubic Hermite in gauge, linear in the Kalker
+    abscissa), not the profiles' contact search."""
+    from railjax.contact._hertz import reduced_modulus
+    from railjax.contact._kalker import _NU, kalker_table
+    from railjax.vehicle._dynamics import resolve_profile
+
+    prof = resolve_profile("profile", None, turnout)
+    if prof.varies_with_inclination:
+        raise NotImplementedError("the peer reads one rail inclination (the default turnout's)")
+    running = np.ascontiguousarray(np.asarray(prof.coefficients[0], dtype=float))  # (cells, F, 16)
+    two_point = np.ascontiguousarray(np.asarray(prof.two_point[0], dtype=float))  # (n_gauge, 2, 2)
+    s_axis, coeffs = kalker_table()
+    nu = min(max(float(vehicle.get("poisson_ratio")), 0.0), 0.5)
+    hat = np.maximum(0.0, 1.0 - np.abs(nu - np.asarray(_NU)) / 0.25)  # linear in nu, as kalker_at_abscissa
+    kalker = np.ascontiguousarray((hat[None, :, None] * coeffs).sum(axis=1))  # (n_s, 4)
+    E, q0 = float(vehicle.get("youngs_modulus")), float(np.asarray(vehicle.static_wheel_load))
+    P[P_Y0], P[P_YSTEP], P[P_G0], P[P_GSTEP] = prof.y0, prof.y_step, prof.gauge0, prof.gauge_step
+    P[P_KS0], P[P_KH] = float(s_axis[0]), float(s_axis[1] - s_axis[0])
+    P[P_AB0] = np.cbrt(q0 / float(reduced_modulus(E, nu))) ** 2
+    P[P_GMOD] = E / (2.0 * (1.0 + nu))
+    return (running, two_point, kalker), (prof.n_y, prof.n_gauge, len(s_axis))
 
 
 def initial_state_check(problem: Problem) -> None:
     """Assert the peers' initial state is railjax's `initial_state` (static equilibrium)."""
-    dyn = railjax.VehicleDynamics.build(problem.vehicle, problem.turnout, problem.speed)
+    dyn = railjax.VehicleDynamics.build(problem.vehicle, problem.turnout, problem.speed, contact=problem.contact)
     np.testing.assert_array_equal(np.asarray(railjax.initial_state(dyn)), problem.y0)
 
 

@@ -6,12 +6,16 @@ the layout's element lists (wheelset, bogie and coach layouts):
 
 * C1 Catmull-Rom (cubic Hermite) interpolation of the track data (`railjax.track.hermite_uniform`),
   the alignment by the C2 quintic Hermite (`railjax.track.hermite_uniform_c2`);
-* conical contact geometry with its rate (the JVP of `ConicalGeometry`), total wheelset roll and
+* conical contact geometry with its rate (the JVP of `ConicalGeometry`), or the profile tier's
+  (`railjax.contact.ProfileGeometry`: the bicubic Hermite patch of its per-cell table at (u, G)
+  with the roll and rise rates from the same patch, the two-point onset by cubic Hermite in G,
+  each contact's Kalker coefficients from its tabulated Hertz shape); total wheelset roll and
   roll rate including the rails' cross-level;
 * every primary and secondary spring-damper between rotated attachment points, and the preload
   moments (theta x r) x F of the static loads at rotated attachment points;
-* flange contact with softplus / sigmoid smoothing (`railjax.contact.flange_force`) and
-  check-rail clearances, the flange margin;
+* flange contact with softplus / sigmoid smoothing (`railjax.contact.flange_force`) at the
+  flangeway clearance (conical tier) and the check-rail clearances, the flange margin to the
+  two-point onset (profile tier) or the flangeway clearance;
 * normal loads from the two rail spring-dampers split by the wheelset's roll balance and the
   roll-moment load transfer, smooth positive part (softplus, width 0.01 Q0);
 * creepages (`wheelset_creepages`: lateral with the yaw relative to the track, longitudinal and
@@ -41,17 +45,28 @@ import numpy as np
 from .common import (
     E_C,
     E_K,
+    F_DELTA_R,
+    F_GAMMA,
+    F_HERTZ_AREA,
+    F_KALKER_S,
+    F_RISE,
+    F_ROLL,
     E_PRE,
     E_RLO,
     E_RUP,
     I_NB,
     I_NDOF,
+    I_NG,
+    I_NKS,
+    I_NY,
+    I_PROFILE,
     I_NE,
     I_NSAMP,
     I_NSCALAR,
     I_NW,
     I_SATURATE,
     I_SMOOTH,
+    P_AB0,
     P_B,
     P_CF,
     P_DAMP,
@@ -63,7 +78,12 @@ from .common import (
     P_GAMMA0,
     P_F11,
     P_FACE,
+    P_G0,
+    P_GMOD,
+    P_GSTEP,
     P_KF,
+    P_KH,
+    P_KS0,
     P_KREF_L,
     P_KREF_R,
     P_LAM,
@@ -76,8 +96,20 @@ from .common import (
     P_SPEED,
     P_X0,
     P_XSTART,
+    P_Y0,
+    P_YSTEP,
     Q_CLL,
     Q_CLR,
+    Q_AL,
+    Q_AR,
+    Q_DRL,
+    Q_DRR,
+    Q_GL,
+    Q_GR,
+    Q_KSL,
+    Q_KSR,
+    Q_RISE,
+    Q_RISERATE,
     Q_KL,
     Q_KR,
     Q_NCOL,
@@ -113,7 +145,10 @@ def _softplus(x):
 
 @numba.njit(inline="always", **_JIT)
 def _sigmoid(x):
-    return 1.0 / (1.0 + math.exp(-x))
+    if x >= 0.0:
+        return 1.0 / (1.0 + math.exp(-x))
+    e = math.exp(x)  # no overflow far from contact (plain Python raises where numba gives inf)
+    return e / (1.0 + e)
 
 
 @numba.njit(inline="always", **_JIT)
@@ -184,6 +219,80 @@ def _hermite_c2(v, s, i, t, dx, n):
 
 
 @numba.njit(inline="always", **_JIT)
+def _cell(x, x0, h, n):
+    """Cell index, local coordinate and whether x is on the grid (railjax.contact._profile_geometry._cell)."""
+    r = (min(max(x, x0), x0 + h * (n - 1)) - x0) / h
+    i = min(max(math.floor(r), 0), n - 2)
+    return i, r - i, (x >= x0) and (x <= x0 + h * (n - 1))
+
+
+@numba.njit(inline="always", **_JIT)
+def _basis(t, out, slope):
+    """The cubic Hermite basis (value at 0, slope at 0, value at 1, slope at 1) at t into out (4,),
+    and its derivative in t times `slope` into out[4:8] (railjax.track._interp.CUBIC_HERMITE)."""
+    t2 = t * t
+    out[0] = 1.0 - 3.0 * t2 + 2.0 * t2 * t
+    out[1] = t - 2.0 * t2 + t2 * t
+    out[2] = 3.0 * t2 - 2.0 * t2 * t
+    out[3] = -t2 + t2 * t
+    out[4] = (-6.0 * t + 6.0 * t2) * slope
+    out[5] = (1.0 - 4.0 * t + 3.0 * t2) * slope
+    out[6] = (6.0 * t - 6.0 * t2) * slope
+    out[7] = (-2.0 * t + 3.0 * t2) * slope
+
+
+@numba.njit(inline="always", **_JIT)
+def _patch(PT, u, gauge, u_rate, gauge_rate, P, I, F, bt, bs):
+    """Every field of the running table at (u, G) into F[0:10] and the roll and rise rates into
+    F[10:12] (`ProfileGeometry._patch` with rates: the 16 corner weights hs[b, q] ht[a, p] in the
+    cell row's order (b, a, q, p), their rates from the basis slopes; zero rate where clamped)."""
+    ny, ng = I[I_NY], I[I_NG]
+    i, t, in_u = _cell(u, P[P_Y0], P[P_YSTEP], ny)
+    j, sg, in_g = _cell(gauge, P[P_G0], P[P_GSTEP], ng)
+    _basis(t, bt, u_rate / P[P_YSTEP] if in_u else 0.0)
+    _basis(sg, bs, gauge_rate / P[P_GSTEP] if in_g else 0.0)
+    row = PT[j * (ny - 1) + i]
+    nf = row.shape[0]
+    for f in range(12):
+        F[f] = 0.0
+    for k in range(16):
+        b, a, q, p = k >> 3, (k >> 2) & 1, (k >> 1) & 1, k & 1
+        w = bs[2 * b + q] * bt[2 * a + p]
+        wr = bs[2 * b + q] * bt[4 + 2 * a + p] + bs[4 + 2 * b + q] * bt[2 * a + p]
+        for f in range(nf):
+            F[f] += w * row[f, k]
+        F[10] += wr * row[F_ROLL, k]
+        F[11] += wr * row[F_RISE, k]
+
+
+@numba.njit(inline="always", **_JIT)
+def _two_point(TP, gauge, side, P, I, bs):
+    """Two-point onset towards `side` (0 left, 1 right) at gauge G (`ProfileGeometry.two_point_offset`)."""
+    j, sg, _ = _cell(gauge, P[P_G0], P[P_GSTEP], I[I_NG])
+    _basis(sg, bs, 0.0)
+    return bs[0] * TP[j, 0, side] + bs[1] * TP[j, 1, side] + bs[2] * TP[j + 1, 0, side] + bs[3] * TP[j + 1, 1, side]
+
+
+@numba.njit(inline="always", **_JIT)
+def _kalker_f(KT, s, area, P, I, c):
+    """Creep coefficient f_c (c = 0..3: f11, f22, f23, f33) at Q0 of a contact of Kalker abscissa s
+    and Hertz area factor (`railjax.contact.creep_coefficients`)."""
+    n = I[I_NKS]
+    h = P[P_KH]
+    r = (min(max(s, P[P_KS0]), P[P_KS0] + h * (n - 1)) - P[P_KS0]) / h
+    i = min(max(math.floor(r), 0), n - 2)
+    w = r - i
+    cc = (1.0 - w) * KT[i, c] + w * KT[i + 1, c]
+    ab = area * P[P_AB0]
+    g = P[P_GMOD]
+    if c <= 1:
+        return g * ab * cc
+    if c == 2:
+        return g * ab * math.sqrt(ab) * cc
+    return g * ab * ab * cc
+
+
+@numba.njit(inline="always", **_JIT)
 def _point_motion(S, row, r0, r1, r2):
     """u + theta x r of the point r of the body whose pose (or rate) is S[row]."""
     a0, a1, a2 = S[row, 3], S[row, 4], S[row, 5]
@@ -192,11 +301,11 @@ def _point_motion(S, row, r0, r1, r2):
 
 # ----------------------------------------------------------------------------- right-hand side
 @numba.njit(**_JIT)
-def rhs(t, y, out, margin, P, I, E, Tc, Tr, S):
+def rhs(t, y, out, margin, P, I, E, Tc, Tr, G, S):
     """dy/dt of `VehicleDynamics.evaluate` into `out` (2 n_dof,) and the flange margins (W,) into `margin`.
 
-    P, I, E, Tc: `common.Problem` arrays; Tr: (3, n_samples) gauge and check-rail clearances of
-    one realisation; S: scratch (3 nb + W, 13), see `scratch`.
+    P, I, E, Tc, G: `common.Problem` arrays; Tr: (3, n_samples) gauge and check-rail clearances
+    of one realisation; S: scratch (3 nb + W + 2, Q_NCOL), see `scratch`.
     """
     n = I[I_NDOF]
     nb = I[I_NB]
@@ -211,6 +320,11 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, S):
     o_off = P_NSCALAR
     o_mass = P_NSCALAR + nw
     R_POSE, R_RATE, R_WR, R_WS = 0, nb, 2 * nb, 3 * nb
+    profile = I[I_PROFILE] != 0
+    PT, TP, KT = G
+    Fw = S[3 * nb + nw, 0:12]  # the profile patch's fields and rates, then the two bases
+    bt = S[3 * nb + nw + 1, 0:8]
+    bs = S[3 * nb + nw + 1, 8:16]
 
     for i in range(3 * nb):
         for c in range(6):
@@ -235,7 +349,7 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, S):
         bi = I[o_ws + w]
         x = pos + P[o_off + w]
         s, i, tt = _locate(x, x_start, dxg, ns)
-        gauge = _hermite(Tr[TR_GAUGE], s, i, tt, dxg, ns)[0]
+        gauge, gauge_d, _ = _hermite(Tr[TR_GAUGE], s, i, tt, dxg, ns)
         al, al_d, _ = _hermite_c2(Tc[TC_ALIGN], s, i, tt, dxg, ns)
         zl, dzl, _ = _hermite(Tc[TC_ZL], s, i, tt, dxg, ns)
         zr, dzr, _ = _hermite(Tc[TC_ZR], s, i, tt, dxg, ns)
@@ -250,19 +364,36 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, S):
         ud = S[R_RATE + bi, 1] - V * al_d
         psi_rel = S[R_POSE + bi, 5] - al_d
         psid = S[R_RATE + bi, 5]  # absolute yaw rate: the longitudinal and spin creepages
-        roll = P[P_SIGMA] * lam * u / b
-        roll_rate_geo = P[P_SIGMA] * lam * ud / b  # d(roll)/dt (the JVP of the geometry)
+        q = R_WS + w
+        if profile:  # the running table at (u, G) with the roll and rise rates; the two-point onset
+            _patch(PT, u, gauge, ud, V * gauge_d, P, I, Fw, bt, bs)
+            roll = Fw[F_ROLL]
+            roll_rate_geo = Fw[10]
+            S[q, Q_DRL], S[q, Q_DRR] = Fw[F_DELTA_R], Fw[F_DELTA_R + 1]
+            S[q, Q_GL], S[q, Q_GR] = Fw[F_GAMMA], Fw[F_GAMMA + 1]
+            S[q, Q_KSL], S[q, Q_KSR] = Fw[F_KALKER_S], Fw[F_KALKER_S + 1]
+            S[q, Q_AL], S[q, Q_AR] = Fw[F_HERTZ_AREA], Fw[F_HERTZ_AREA + 1]
+            S[q, Q_RISE], S[q, Q_RISERATE] = Fw[F_RISE], Fw[11]
+            onset_l = _two_point(TP, gauge, 0, P, I, bs)
+            onset_r = _two_point(TP, gauge, 1, P, I, bs)
+            cll, clr = ccl, ccr  # the flange is the profiles' own contact: springs at the check rails only
+            margin[w] = min(min(onset_l, ccl) - u, min(onset_r, ccr) + u)
+        else:
+            roll = P[P_SIGMA] * lam * u / b
+            roll_rate_geo = P[P_SIGMA] * lam * ud / b  # d(roll)/dt (the JVP of the geometry)
+            dgamma = P[P_EPS] * u / b
+            S[q, Q_DRL], S[q, Q_DRR] = lam * u, -(lam * u)
+            S[q, Q_GL], S[q, Q_GR] = P[P_GAMMA0] + dgamma, P[P_GAMMA0] - dgamma
+            S[q, Q_RISE], S[q, Q_RISERATE] = 0.0, 0.0
+            gap = 0.5 * (gauge - P[P_FACE])
+            cll = min(gap, ccl)
+            clr = min(gap, ccr)
+            margin[w] = min(cll - u, clr + u)
         roll_total = roll + cross_level
         roll_rate = roll_rate_geo + V * cross_level_rate
         S[R_POSE + bi, 3] = roll_total
         S[R_RATE + bi, 3] = roll_rate
 
-        gap = 0.5 * (gauge - P[P_FACE])
-        cll = min(gap, ccl)
-        clr = min(gap, ccr)
-        margin[w] = min(cll - u, clr + u)
-
-        q = R_WS + w
         S[q, Q_U] = u
         S[q, Q_UD] = ud
         S[q, Q_PSI] = psi_rel
@@ -336,7 +467,6 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, S):
     defl0_l = q0 / P[P_KREF_L]
     defl0_r = q0 / P[P_KREF_R]
     damp = P[P_DAMP]
-    eps = P[P_EPS]
     for w in range(nw):
         bi = I[o_ws + w]
         q = R_WS + w
@@ -359,8 +489,8 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, S):
 
         # normal loads: the two rail springs split by the wheelset's roll balance
         # (railjax.vehicle._dynamics._rail_spring_loads), smooth positive part
-        vert_minus_z = S[q, Q_VERT] - S[R_POSE + bi, 2]
-        defl_rate = V * S[q, Q_VERTRATE] - S[R_RATE + bi, 2]
+        vert_minus_z = S[q, Q_VERT] + S[q, Q_RISE] - S[R_POSE + bi, 2]
+        defl_rate = V * S[q, Q_VERTRATE] + S[q, Q_RISERATE] - S[R_RATE + bi, 2]
         kl, kr = S[q, Q_KL], S[q, Q_KR]
         d_l = defl0_l + vert_minus_z
         d_r = defl0_r + vert_minus_z
@@ -371,15 +501,16 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, S):
         n_l = width * _softplus((0.5 * total - transfer) / width)
         n_r = width * _softplus((0.5 * total + transfer) / width)
 
-        # creepages
-        dgamma = eps * u / b
-        gam_l = P[P_GAMMA0] + dgamma
-        gam_r = P[P_GAMMA0] - dgamma
-        dr = lam * u
+        # creepages; the rolling-radius difference of each wheel about the wheelset's mean radius
+        gam_l = S[q, Q_GL]
+        gam_r = S[q, Q_GR]
+        mean_dr = 0.5 * (S[q, Q_DRL] + S[q, Q_DRR])
+        dr_l = S[q, Q_DRL] - mean_dr
+        dr_r = S[q, Q_DRR] - mean_dr
         # (sign flips are exact: the same floating-point values as railjax's s_j = +1 / -1 products)
         lat = (ud + r0 * roll_rate) / V - psi_rel
-        lon_l = -dr / r0 - b * psid / V
-        lon_r = dr / r0 + b * psid / V
+        lon_l = -dr_l / r0 - b * psid / V
+        lon_r = -dr_r / r0 + b * psid / V
         spin_l = psid / V - math.sin(gam_l) / r0
         spin_r = psid / V + math.sin(gam_r) / r0
         tilt_l = gam_l + roll_total
@@ -390,14 +521,23 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, S):
         # Kalker linear creep forces, coefficients scaled with the load (Hertz)
         ratio_l = max(nn_l / q0, 1e-9)
         ratio_r = max(nn_r / q0, 1e-9)
-        f11l = P[P_F11] * ratio_l ** P[P_E11]
-        f22l = P[P_F11 + 1] * ratio_l ** P[P_E11 + 1]
-        f23l = P[P_F11 + 2] * ratio_l ** P[P_E11 + 2]
-        f33l = P[P_F11 + 3] * ratio_l ** P[P_E11 + 3]
-        f11r = P[P_F11] * ratio_r ** P[P_E11]
-        f22r = P[P_F11 + 1] * ratio_r ** P[P_E11 + 1]
-        f23r = P[P_F11 + 2] * ratio_r ** P[P_E11 + 2]
-        f33r = P[P_F11 + 3] * ratio_r ** P[P_E11 + 3]
+        # at Q0: the vehicle's (conical tier, or fixed f_ij: exponent 0), or each contact's own
+        # Hertz shape (profile tier)
+        fl_ref = [P[P_F11 + c] for c in range(4)]
+        fr_ref = [P[P_F11 + c] for c in range(4)]
+        if profile:
+            for c in range(4):
+                if P[P_E11 + c] != 0.0:
+                    fl_ref[c] = _kalker_f(KT, S[q, Q_KSL], S[q, Q_AL], P, I, c)
+                    fr_ref[c] = _kalker_f(KT, S[q, Q_KSR], S[q, Q_AR], P, I, c)
+        f11l = fl_ref[0] * ratio_l ** P[P_E11]
+        f22l = fl_ref[1] * ratio_l ** P[P_E11 + 1]
+        f23l = fl_ref[2] * ratio_l ** P[P_E11 + 2]
+        f33l = fl_ref[3] * ratio_l ** P[P_E11 + 3]
+        f11r = fr_ref[0] * ratio_r ** P[P_E11]
+        f22r = fr_ref[1] * ratio_r ** P[P_E11 + 1]
+        f23r = fr_ref[2] * ratio_r ** P[P_E11 + 2]
+        f33r = fr_ref[3] * ratio_r ** P[P_E11 + 3]
         fx_l = -f11l * lon_l
         fx_r = -f11r * lon_r
         fy_l = -f22l * lat - f23l * spin_l
@@ -435,34 +575,35 @@ def _vj_factor(fx, fy, friction_limit):
 
 @numba.njit(**_JIT)
 def scratch(I):
-    """Scratch array for `rhs`: rows pose, rate, wrench of each body, then one row per wheelset."""
-    return np.zeros((3 * I[I_NB] + I[I_NW], Q_NCOL))
+    """Scratch array for `rhs`: rows pose, rate, wrench of each body, one row per wheelset, then two
+    rows for the profile table's lookup."""
+    return np.zeros((3 * I[I_NB] + I[I_NW] + 2, Q_NCOL))
 
 
 @numba.njit(**_JIT)
-def rhs_alloc(t, y, P, I, E, Tc, Tr):
+def rhs_alloc(t, y, P, I, E, Tc, Tr, G):
     """`rhs` returning a new dy/dt array (for scipy.integrate.solve_ivp)."""
     out = np.empty_like(y)
     margin = np.empty(I[I_NW])
-    rhs(t, y, out, margin, P, I, E, Tc, Tr, scratch(I))
+    rhs(t, y, out, margin, P, I, E, Tc, Tr, G, scratch(I))
     return out
 
 
 @numba.njit(**_JIT)
-def margins_at(ts, ys, P, I, E, Tc, Tr):
+def margins_at(ts, ys, P, I, E, Tc, Tr, G):
     """Flange margins (T, W) of states ys (T, 2 n_dof) at times ts (T,)."""
     nw = I[I_NW]
     out = np.empty(ys.shape[1])
     S = scratch(I)
     m = np.empty((ts.shape[0], nw))
     for k in range(ts.shape[0]):
-        rhs(ts[k], ys[k], out, m[k], P, I, E, Tc, Tr, S)
+        rhs(ts[k], ys[k], out, m[k], P, I, E, Tc, Tr, G, S)
     return m
 
 
 # ----------------------------------------------------------------------------- fixed-step RK4
 @numba.njit(**_JIT)
-def rk4_crossing(P, I, E, Tc, Tr, y0, duration, n_save, substeps, min_margin, trace, keep_trace):
+def rk4_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, substeps, min_margin, trace, keep_trace):
     """One crossing: RK4 with `substeps` steps per save interval; per-wheelset minimum margin
     over the saved instants into min_margin (W,), the margins into trace (n_save, W) if keep_trace."""
     N = y0.shape[0]
@@ -487,26 +628,26 @@ def rk4_crossing(P, I, E, Tc, Tr, y0, duration, n_save, substeps, min_margin, tr
         for j in range(substeps):
             t = t0 + j * h
             if j == 0:
-                rhs(t, y, k1, m, P, I, E, Tc, Tr, S)  # margins at the saved instant t_k
+                rhs(t, y, k1, m, P, I, E, Tc, Tr, G, S)  # margins at the saved instant t_k
                 for w in range(nw):
                     min_margin[w] = min(min_margin[w], m[w])
                     if keep_trace:
                         trace[k, w] = m[w]
             else:
-                rhs(t, y, k1, dummy, P, I, E, Tc, Tr, S)
+                rhs(t, y, k1, dummy, P, I, E, Tc, Tr, G, S)
             for i in range(N):
                 tmp[i] = y[i] + hh * k1[i]
-            rhs(t + hh, tmp, k2, dummy, P, I, E, Tc, Tr, S)
+            rhs(t + hh, tmp, k2, dummy, P, I, E, Tc, Tr, G, S)
             for i in range(N):
                 tmp[i] = y[i] + hh * k2[i]
-            rhs(t + hh, tmp, k3, dummy, P, I, E, Tc, Tr, S)
+            rhs(t + hh, tmp, k3, dummy, P, I, E, Tc, Tr, G, S)
             for i in range(N):
                 tmp[i] = y[i] + h * k3[i]
-            rhs(t + h, tmp, k4, dummy, P, I, E, Tc, Tr, S)
+            rhs(t + h, tmp, k4, dummy, P, I, E, Tc, Tr, G, S)
             for i in range(N):
                 y[i] = y[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     t_end = duration * (n_save - 1) / (n_save - 1)
-    rhs(t_end, y, k1, m, P, I, E, Tc, Tr, S)
+    rhs(t_end, y, k1, m, P, I, E, Tc, Tr, G, S)
     for w in range(nw):
         min_margin[w] = min(min_margin[w], m[w])
         if keep_trace:
@@ -519,10 +660,10 @@ def rk4_crossing(P, I, E, Tc, Tr, y0, duration, n_save, substeps, min_margin, tr
 
 
 @numba.njit(parallel=True, **_JIT)
-def rk4_batch(P, I, E, Tc, Tr, y0, duration, n_save, substeps, min_margin, trace, keep_trace, ok):
+def rk4_batch(P, I, E, Tc, Tr, G, y0, duration, n_save, substeps, min_margin, trace, keep_trace, ok):
     """`rk4_crossing` for every realisation Tr[r] (prange: one realisation per thread at a time)."""
     for r in numba.prange(Tr.shape[0]):
-        ok[r] = rk4_crossing(P, I, E, Tc, Tr[r], y0, duration, n_save, substeps, min_margin[r],
+        ok[r] = rk4_crossing(P, I, E, Tc, Tr[r], G, y0, duration, n_save, substeps, min_margin[r],
                              trace[r] if keep_trace else trace[0], keep_trace)
 
 
@@ -537,7 +678,7 @@ def run(problem: Problem, Tr: np.ndarray, substeps: int, *, n_save: int = 1001, 
     min_margin = np.empty((nr, W))
     trace = np.empty((nr if keep_trace else 1, n_save, W))
     ok = np.empty(nr, dtype=np.bool_)
-    rk4_batch(problem.P, problem.I, problem.E, problem.Tc, Tr, problem.y0, problem.duration, n_save, int(substeps),
+    rk4_batch(problem.P, problem.I, problem.E, problem.Tc, Tr, problem.G, problem.y0, problem.duration, n_save, int(substeps),
               min_margin, trace, keep_trace, ok)
     return min_margin, (trace if keep_trace else None), ok
 
@@ -553,5 +694,5 @@ def evaluate(problem: Problem, t: float, y: np.ndarray, Tr: np.ndarray | None = 
     out = np.empty_like(y)
     margin = np.empty(problem.n_wheelsets)
     rhs(float(t), np.ascontiguousarray(y, dtype=float), out, margin, problem.P, problem.I, problem.E, problem.Tc, Tr,
-        scratch(problem.I))
+        problem.G, scratch(problem.I))
     return out, margin

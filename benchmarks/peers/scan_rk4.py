@@ -59,10 +59,11 @@ def _rk4_step(dyn, t, y, h, unroll):
 
 @eqx.filter_jit
 def _chunk(vehicle, turnout, generator, key, indices, speed, duration, n_save, substeps, creep_law, flange, keep_trace,
-           unroll):
+           unroll, profile=None):
     def one(index):
         track = generator.realisation(turnout, key, index)
-        dyn = VehicleDynamics.build(vehicle, track, speed, creep_law=creep_law, flange=flange)
+        dyn = VehicleDynamics.build(vehicle, track, speed, creep_law=creep_law, flange=flange,
+                                    contact="conical" if profile is None else "profile", profile=profile)
         y0 = initial_state(dyn)
 
         def interval(y, k):
@@ -87,19 +88,24 @@ def _chunk(vehicle, turnout, generator, key, indices, speed, duration, n_save, s
 
 
 def run(vehicle, turnout, speed, duration, n, key, substeps, *, generator=None, batch_size=256, n_save=1001,
-        keep_trace=False, creep_law="linear", flange="smooth", start=0, unroll=True):
+        keep_trace=False, creep_law="linear", flange="smooth", start=0, unroll=True, contact="conical"):
     """Realisations start .. start + n - 1: (min_margin (n, W), trace (n, n_save, W) or None, ok (n,)).
 
     Chunks of `batch_size` (the tail is padded to the same static shape, as in railjax.monte_carlo);
-    unroll: see `_rk4_step` (True: the benchmark's setting).
+    unroll: see `_rk4_step` (True: the benchmark's setting); contact: railjax's tier (the profile
+    tier with its default table, `resolve_profile`).
     """
+    from railjax.vehicle._dynamics import resolve_profile
+
     generator = railjax.IndependentNormalGauge() if generator is None else generator
+    profile = resolve_profile(contact, None, turnout)
     batch_size = min(int(n), int(batch_size))
     mins, traces, oks = [], [], []
     for s in range(start, start + n, batch_size):
         idx = jnp.arange(s, s + batch_size)
         m, tr, ok = _chunk(vehicle, turnout, generator, key, idx, jnp.asarray(speed, dtype=float),
-                           jnp.asarray(duration, dtype=float), int(n_save), int(substeps), creep_law, flange, keep_trace, bool(unroll))
+                           jnp.asarray(duration, dtype=float), int(n_save), int(substeps), creep_law, flange, keep_trace, bool(unroll),
+                           profile)
         keep = min(batch_size, start + n - s)
         mins.append(np.asarray(m)[:keep])
         oks.append(np.asarray(ok)[:keep])

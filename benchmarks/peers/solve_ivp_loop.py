@@ -25,11 +25,11 @@ def crossing(problem: Problem, Tr: np.ndarray, *, n_save: int = 1001, rtol=None,
     """One realisation: (margins (n_save, W), number of RHS evaluations, success)."""
     rtol = MC_SOLVER_OPTIONS.rtol if rtol is None else rtol
     atol = MC_SOLVER_OPTIONS.atol if atol is None else atol
-    P, I, E, Tc = problem.P, problem.I, problem.E, problem.Tc
+    P, I, E, Tc, G = problem.P, problem.I, problem.E, problem.Tc, problem.G
     Tr = np.ascontiguousarray(Tr, dtype=float)
 
     def fun(t, y):
-        return rhs_alloc(t, y, P, I, E, Tc, Tr)
+        return rhs_alloc(t, y, P, I, E, Tc, Tr, G)
 
     ts = save_times(problem.duration, n_save)
     sol = solve_ivp(fun, (0.0, problem.duration), problem.y0, method=method, t_eval=ts, rtol=rtol, atol=atol,
@@ -37,7 +37,7 @@ def crossing(problem: Problem, Tr: np.ndarray, *, n_save: int = 1001, rtol=None,
     if not sol.success or sol.y.shape[1] != n_save:
         W = problem.n_wheelsets
         return np.full((n_save, W), np.nan), sol.nfev, False
-    margins = margins_at(ts, np.ascontiguousarray(sol.y.T), P, I, E, Tc, Tr)
+    margins = margins_at(ts, np.ascontiguousarray(sol.y.T), P, I, E, Tc, Tr, G)
     return margins, sol.nfev, True
 
 
