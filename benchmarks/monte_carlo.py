@@ -28,7 +28,12 @@ Equal accuracy: first, on 8 realisations (quick: 2), the largest error of each m
 minimum over the 1001 saved instants against a tight reference (railjax's Monte Carlo at rtol
 1e-9 / atol 1e-12, the same instants) is measured; the RK4 step of numba and scan is the largest
 one tried whose error is at most railjax default's (the stricter rule of earlier runs, every
-smaller step too, is reported beside it). Then throughput, crossings per second
+smaller step too, is reported beside it). The steps tried: whole fractions of the save interval
+(`--substeps`; the saved instants are step points) and, for numba, any step count per crossing
+(`--dense-steps`: the margins at the saved instants from the state's cubic Hermite interpolant
+between steps, `numba_rk4.rk4_dense_crossing`), so that numba is not held to the save grid's
+steps (on the profile tier 1.68 ms is too coarse and 0.84 ms five times more accurate than
+needed); the scan peer has no interpolation and keeps to the save grid. Then throughput, crossings per second
 (wall time, 2 cores here; with --repeats R, the best of R rounds over the methods). Ratios in the JSON: peer time per crossing / railjax time per
 crossing at the largest size measured (> 1: railjax is faster).
 """
@@ -107,6 +112,9 @@ def main():
     p.add_argument("--accuracy-realisations", type=int, default=None, help="default 8 (quick: 2)")
     p.add_argument("--substeps", type=int, nargs="+", default=None,
                    help="RK4 steps per save interval to try (step = duration / 1000 / substeps)")
+    p.add_argument("--dense-steps", type=int, nargs="+", default=None,
+                   help="numba RK4 step counts per crossing to try besides (any number: the margins at the saved "
+                        "instants interpolated; default 750 1250 1500; quick: 1500)")
     p.add_argument("--ivp-realisations", type=int, default=None, help="solve_ivp subset (default 8; quick: 2)")
     p.add_argument("--repeats", type=int, default=None, help="timed rounds per size, best kept (default 1; quick: 2)")
     p.add_argument("--json", default=None)
@@ -115,6 +123,7 @@ def main():
     sizes = args.sizes or ([64, 128] if q else [256, 1024, 4096])
     n_acc = args.accuracy_realisations or (2 if q else 8)
     substeps_list = sorted(set(args.substeps or ([1, 2, 4] if q else [1, 2, 3, 4, 6, 8])))
+    dense_list = sorted(set(args.dense_steps or ([1500] if q else [750, 1250, 1500])))
     n_ivp = args.ivp_realisations or (2 if q else 8)
     repeats = args.repeats or (2 if q else 1)
     batch = min(256, min(sizes))  # railjax's default chunk is min(n, 256); one chunk shape for all sizes
@@ -172,6 +181,13 @@ def main():
                      "steps_per_crossing": (n_save - 1) * m, "rhs_per_crossing": 4 * (n_save - 1) * m + 1,
                      "min_margin_error_um": _um(np.abs(mn - ref_min).max()),
                      "trace_error_um": _um(np.abs(tr - ref_trace).max()), "ok": bool(ok.all())})
+    for N in dense_list:  # numba only: steps between the save grid's, the saved margins interpolated
+        mn, tr, ok = numba_rk4.run(problem, Tr_acc, None, keep_trace=True, n_steps=N)
+        rows.append({"method": f"RK4 fixed step {duration / N * 1e3:.4f} ms ({N} steps, margins interpolated; numba)",
+                     "key": f"rk4_dense_{N}", "substeps": None, "n_steps": N, "step_s": duration / N,
+                     "steps_per_crossing": N, "rhs_per_crossing": 4 * N + 1,
+                     "min_margin_error_um": _um(np.abs(mn - ref_min).max()),
+                     "trace_error_um": _um(np.abs(tr - ref_trace).max()), "ok": bool(ok.all())})
     (ivp_min, ivp_trace, ivp_ok, ivp_nfev), _ = _timed(lambda: solve_ivp_loop.run(problem, Tr_acc, keep_trace=True))
     rows.append({"method": "solve_ivp RK45 (rtol 1e-4, atol 1e-7)", "key": "solve_ivp", "rhs_per_crossing": ivp_nfev,
                  "steps_per_crossing": None,
@@ -184,35 +200,43 @@ def main():
         trace = "(--quick)" if r["trace_error_um"] is None else f"{r['trace_error_um']:.3f}"
         print(f"  {r['method']:52s} {steps:>7s} {rhs:>9s} {r['min_margin_error_um']:18.3f} {trace:>13s}")
     target = rows[0]["min_margin_error_um"]
-    rk4_rows = [r for r in rows if r["key"].startswith("rk4_")]
     # equal accuracy (issue 14): the largest step whose error is at most railjax default's; for
     # comparison the stricter rule of earlier runs, the largest step such that every smaller step
-    # tried is at most railjax's too (errors are not monotone in the step: phase errors cancel)
-    def _pick(strict):
-        if not strict:  # the largest step (fewest substeps) within railjax's error
-            return next((r for r in sorted(rk4_rows, key=lambda r: r["substeps"]) if r["min_margin_error_um"] <= target), None)
+    # tried is at most railjax's too (errors are not monotone in the step: phase errors cancel).
+    # numba takes its pick among all steps tried (on the save grid or between it); the scan peer,
+    # which has no interpolation, among the save grid's (`aligned`)
+    def _pick(strict, aligned=False):
+        rk4_rows = [r for r in rows if r["key"].startswith("rk4_") and (r["substeps"] is not None or not aligned)]
+        if not strict:  # the largest step within railjax's error
+            return next((r for r in sorted(rk4_rows, key=lambda r: -r["step_s"]) if r["min_margin_error_um"] <= target), None)
         pick = None
-        for r in sorted(rk4_rows, key=lambda r: -r["substeps"]):  # from the smallest step up, while accurate
+        for r in sorted(rk4_rows, key=lambda r: r["step_s"]):  # from the smallest step up, while accurate
             if r["min_margin_error_um"] > target:
                 break
             pick = r
         return pick
 
-    chosen, strict_choice = _pick(strict=False), _pick(strict=True)
+    chosen, strict_choice, scan_choice = _pick(strict=False), _pick(strict=True), _pick(strict=False, aligned=True)
     step_rules = {"largest_accurate_step_s": None if chosen is None else chosen["step_s"],
-                  "largest_step_all_smaller_accurate_s": None if strict_choice is None else strict_choice["step_s"]}
+                  "largest_step_all_smaller_accurate_s": None if strict_choice is None else strict_choice["step_s"],
+                  "scan_largest_accurate_step_on_the_save_grid_s": None if scan_choice is None else scan_choice["step_s"]}
     if strict_choice is not None:
         print(f"  (stricter rule, every smaller step accurate too: {strict_choice['step_s'] * 1e3:.4f} ms)")
+    aligned_rows = [r for r in rows if r["key"].startswith("rk4_") and r["substeps"] is not None]
+    smallest = min(aligned_rows, key=lambda r: r["step_s"])
     if chosen is None:
-        chosen = max(rk4_rows, key=lambda r: r["substeps"])
+        chosen = smallest
         print(f"  no RK4 step tried reaches railjax default's {target:.3f} um; using the smallest, "
               f"{chosen['step_s'] * 1e3:.4f} ms")
-    substeps = chosen["substeps"]
+    scan_choice = scan_choice or smallest
+    substeps = scan_choice["substeps"]
+    substeps_numba, numba_steps = chosen["substeps"], chosen.get("n_steps")  # one of the two is None
     if rows[0]["trace_error_um"] is not None:  # for information: the same choice on the trace error
-        by_trace = [r for r in sorted(rk4_rows, key=lambda r: r["substeps"]) if r["trace_error_um"] <= rows[0]["trace_error_um"]]
+        by_trace = [r for r in sorted(aligned_rows, key=lambda r: -r["step_s"]) if r["trace_error_um"] <= rows[0]["trace_error_um"]]
         print("  (on the trace error instead: " + (f"{by_trace[0]['step_s'] * 1e3:.4f} ms)" if by_trace else "no step tried)"))
-    print(f"  -> equal accuracy: RK4 step {chosen['step_s'] * 1e3:.4f} ms ({substeps} per save interval, "
-          f"{chosen['steps_per_crossing']} steps), error {chosen['min_margin_error_um']:.3f} um <= railjax default {target:.3f} um")
+    print(f"  -> equal accuracy: numba RK4 step {chosen['step_s'] * 1e3:.4f} ms ({chosen['steps_per_crossing']} steps), "
+          f"error {chosen['min_margin_error_um']:.3f} um <= railjax default {target:.3f} um; scan RK4 on the save grid "
+          f"{scan_choice['step_s'] * 1e3:.4f} ms ({substeps} per save interval)")
 
     # ------------------------------------------------------------------ warm-up of the peers
     common.realisation_chunks(turnout, key, batch, batch, generator)  # compile the realisations' chunk shape
@@ -227,7 +251,7 @@ def main():
     for n in sizes:
         def numba_all(n=n):
             Tr = common.realisation_chunks(turnout, key, n, batch, generator)  # realisations included in the time
-            return numba_rk4.run(problem, Tr, substeps)
+            return numba_rk4.run(problem, Tr, substeps_numba, n_steps=numba_steps)
 
         methods = {"railjax": lambda n=n: mc(n), "numba": numba_all,
                    "scan": lambda n=n: scan_rk4.run(vehicle, turnout, speed, duration, n, key, substeps, **scan)}
@@ -302,6 +326,8 @@ def main():
                                          "dtmax": MC_SOLVER_OPTIONS.dtmax},
                      "reference_options": {"rtol": REFERENCE_OPTIONS.rtol, "atol": REFERENCE_OPTIONS.atol},
                      "rk4_substeps": substeps, "rk4_step_s": numba_rk4.step_size(problem, substeps),
+                     "numba_rk4_step_s": chosen["step_s"], "numba_rk4_steps_per_crossing": chosen["steps_per_crossing"],
+                     "rk4_dense_steps_tried": dense_list,
                      "rk4_substeps_tried": substeps_list, "rk4_step_rules": step_rules, "accuracy_realisations": n_acc,
                      "solve_ivp_realisations": n_ivp,
                      "repeats": repeats,

@@ -50,12 +50,13 @@ P_NSCALAR = 37  # then: W wheelset x offsets, n_dof masses
 # I: integers (sizes and flags first, then the index lists)
 I_NDOF, I_NB, I_NW, I_NE, I_SMOOTH, I_SATURATE, I_NSAMP = 0, 1, 2, 3, 4, 5, 6
 I_PROFILE, I_NY, I_NG, I_NKS = 7, 8, 9, 10  # contact tier (1: profile) and the profile tables' sizes
-I_NSCALAR = 11  # then: dof_body (n), dof_component (n), wheelset bodies (W), element lower (ne), upper (ne)
+I_NSCALAR = 11  # then: dof_body (n), dof_component (n), wheelset bodies (W), element lower (ne), upper (ne),
+# each wheelset's lateral degree of freedom (W)
 
 # G: the profile tier's tables (`railjax.contact.ProfileGeometry`, one inclination), a tuple
 # (running table (cells, F, 16) in `_cell_table` layout; two-point onset (n_gauge, 2, 2):
-# [gauge node, value | slope, side]; Kalker's C_ij at the vehicle's nu (n_s, 4)); the conical
-# tier passes placeholders of the same ranks
+# [gauge node, value | slope, side]; Kalker's C_ij at the vehicle's nu (n_s, 4)); None for the
+# conical tier
 F_DELTA_R, F_GAMMA, F_KALKER_S, F_HERTZ_AREA, F_ROLL, F_RISE = 0, 2, 4, 6, 8, 9  # running table's fields
 
 # E: per suspension element, 13 floats: r_lower (3), r_upper (3), k (3), c (3), preload
@@ -98,7 +99,7 @@ class Problem:
     turnout: object  # the railjax.Track
     creep_law: str
     flange: str
-    G: tuple = ()  # the profile tier's tables (see G above)
+    G: tuple | None = None  # the profile tier's tables (see G above); None for the conical tier
     contact: str = "conical"
 
 
@@ -187,12 +188,13 @@ def build_problem(vehicle, turnout, speed=DEFAULT_SPEED, *, duration=None, creep
     P[P_KREF_L], P[P_KREF_R] = _f(turnout.stiffness_left[0]), _f(turnout.stiffness_right[0])
     P[P_NSCALAR:P_NSCALAR + W] = offsets[ws]
     P[P_NSCALAR + W:] = mass
-    G, sizes = _profile_tables(vehicle, turnout, P) if contact == "profile" else (_NO_TABLES, (0, 0, 0))
+    G, sizes = _profile_tables(vehicle, turnout, P) if contact == "profile" else (None, (0, 0, 0))
 
     I = np.concatenate([
         np.array([n, nb, W, len(lay.elements), int(flange == "smooth"), int(creep_law == "vermeulen_johnson"),
                   turnout.n_samples, int(contact == "profile"), *sizes], dtype=np.int64),
         dof_body, dof_comp, ws, lower, upper,
+        [next(d for d in range(n) if dof_body[d] == w and dof_comp[d] == 1) for w in ws],
     ]).astype(np.int64)
 
     Tc = np.stack([np.asarray(a, dtype=float) for a in (
@@ -207,8 +209,6 @@ def build_problem(vehicle, turnout, speed=DEFAULT_SPEED, *, duration=None, creep
                    duration=float(duration), speed=float(speed), n_dof=n, n_wheelsets=W, n_bodies=nb,
                    vehicle=vehicle, turnout=turnout, creep_law=creep_law, flange=flange, G=G, contact=contact)
 
-
-_NO_TABLES = (np.zeros((1, 1, 16)), np.zeros((2, 2, 2)), np.zeros((2, 4)))
 
 
 def _profile_tables(vehicle, turnout, P):

@@ -59,7 +59,6 @@ from .common import (
     I_NG,
     I_NKS,
     I_NY,
-    I_PROFILE,
     I_NE,
     I_NSAMP,
     I_NSCALAR,
@@ -145,10 +144,9 @@ def _softplus(x):
 
 @numba.njit(inline="always", **_JIT)
 def _sigmoid(x):
-    if x >= 0.0:
-        return 1.0 / (1.0 + math.exp(-x))
-    e = math.exp(x)  # no overflow far from contact (plain Python raises where numba gives inf)
-    return e / (1.0 + e)
+    # exp's argument held below 700: plain Python (NUMBA_DISABLE_JIT) raises on overflow where
+    # numba gives inf; the result differs from 0 by < 1e-304 there (a branch here cost numba 10 %)
+    return 1.0 / (1.0 + math.exp(min(-x, 700.0)))
 
 
 @numba.njit(inline="always", **_JIT)
@@ -274,6 +272,38 @@ def _two_point(TP, gauge, side, P, I, bs):
 
 
 @numba.njit(inline="always", **_JIT)
+def _clearances(gauge, ccl, ccr, P, I, G, S):
+    """(spring clearance left, right; margin clearance left, right) of a wheelset at gauge G with
+    check-rail clearances ccl, ccr: the conical tier's flangeway clearance (G - S_w) / 2 is both a
+    spring's dead band and the two-point limit; the profile tier's limit is the profiles'
+    two-point onset, its springs the check rails only (`VehicleDynamics.evaluate`)."""
+    if G is not None:
+        bs = S[S.shape[0] - 1, 8:16]
+        return ccl, ccr, min(_two_point(G[1], gauge, 0, P, I, bs), ccl), min(_two_point(G[1], gauge, 1, P, I, bs), ccr)
+    gap = 0.5 * (gauge - P[P_FACE])
+    cll = min(gap, ccl)
+    clr = min(gap, ccr)
+    return cll, clr, cll, clr
+
+
+@numba.njit(**_JIT)
+def margins_only(t, y, margin, P, I, Tc, Tr, G, S):
+    """The flange margins (W,) of `rhs` at (t, y) into `margin`, without the forces."""
+    n, nb, nw, ne, ns = I[I_NDOF], I[I_NB], I[I_NW], I[I_NE], I[I_NSAMP]
+    o_wy = I_NSCALAR + 2 * n + nw + 2 * ne  # each wheelset's lateral dof (after the index lists)
+    pos = P[P_X0] + P[P_SPEED] * t - 0.5 * P[P_DECEL] * t * t
+    for w in range(nw):
+        s, i, tt = _locate(pos + P[P_NSCALAR + w], P[P_XSTART], P[P_DX], ns)
+        gauge = _hermite(Tr[TR_GAUGE], s, i, tt, P[P_DX], ns)[0]
+        al = _hermite_c2(Tc[TC_ALIGN], s, i, tt, P[P_DX], ns)[0]
+        ccl = _hermite(Tr[TR_CCL], s, i, tt, P[P_DX], ns)[0]
+        ccr = _hermite(Tr[TR_CCR], s, i, tt, P[P_DX], ns)[0]
+        u = y[I[o_wy + w]] - al
+        _, _, mcl, mcr = _clearances(gauge, ccl, ccr, P, I, G, S)
+        margin[w] = min(mcl - u, mcr + u)
+
+
+@numba.njit(inline="always", **_JIT)
 def _kalker_f(KT, s, area, P, I, c):
     """Creep coefficient f_c (c = 0..3: f11, f22, f23, f33) at Q0 of a contact of Kalker abscissa s
     and Hertz area factor (`railjax.contact.creep_coefficients`)."""
@@ -290,6 +320,17 @@ def _kalker_f(KT, s, area, P, I, c):
     if c == 2:
         return g * ab * math.sqrt(ab) * cc
     return g * ab * ab * cc
+
+
+@numba.njit(inline="always", **_JIT)
+def _reference_f(G, S, q, col_s, col_area, P, I, c):
+    """f_c at Q0 of the contact whose Kalker abscissa and Hertz area factor are S[q, col_s],
+    S[q, col_area]: the vehicle's (conical tier, or a fixed f_ij: load exponent 0), else the
+    contact's own from its Hertz shape (`_kalker_f`)."""
+    if G is not None:
+        if P[P_E11 + c] != 0.0:
+            return _kalker_f(G[2], S[q, col_s], S[q, col_area], P, I, c)
+    return P[P_F11 + c]
 
 
 @numba.njit(inline="always", **_JIT)
@@ -320,11 +361,8 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, G, S):
     o_off = P_NSCALAR
     o_mass = P_NSCALAR + nw
     R_POSE, R_RATE, R_WR, R_WS = 0, nb, 2 * nb, 3 * nb
-    profile = I[I_PROFILE] != 0
-    PT, TP, KT = G
-    Fw = S[3 * nb + nw, 0:12]  # the profile patch's fields and rates, then the two bases
-    bt = S[3 * nb + nw + 1, 0:8]
-    bs = S[3 * nb + nw + 1, 8:16]
+    # G is None in the conical tier: numba then prunes every `G is not None` branch when it
+    # compiles that specialisation (the conical tier's code is what it was before the profile port)
 
     for i in range(3 * nb):
         for c in range(6):
@@ -349,7 +387,7 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, G, S):
         bi = I[o_ws + w]
         x = pos + P[o_off + w]
         s, i, tt = _locate(x, x_start, dxg, ns)
-        gauge, gauge_d, _ = _hermite(Tr[TR_GAUGE], s, i, tt, dxg, ns)
+        gauge, gauge_d, _ = _hermite(Tr[TR_GAUGE], s, i, tt, dxg, ns)  # (dG/dx: the profile tier's rates)
         al, al_d, _ = _hermite_c2(Tc[TC_ALIGN], s, i, tt, dxg, ns)
         zl, dzl, _ = _hermite(Tc[TC_ZL], s, i, tt, dxg, ns)
         zr, dzr, _ = _hermite(Tc[TC_ZR], s, i, tt, dxg, ns)
@@ -365,8 +403,9 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, G, S):
         psi_rel = S[R_POSE + bi, 5] - al_d
         psid = S[R_RATE + bi, 5]  # absolute yaw rate: the longitudinal and spin creepages
         q = R_WS + w
-        if profile:  # the running table at (u, G) with the roll and rise rates; the two-point onset
-            _patch(PT, u, gauge, ud, V * gauge_d, P, I, Fw, bt, bs)
+        if G is not None:  # the running table at (u, G) with the roll and rise rates
+            Fw = S[3 * nb + nw, 0:12]  # the patch's fields and rates, then its two bases
+            _patch(G[0], u, gauge, ud, V * gauge_d, P, I, Fw, S[3 * nb + nw + 1, 0:8], S[3 * nb + nw + 1, 8:16])
             roll = Fw[F_ROLL]
             roll_rate_geo = Fw[10]
             S[q, Q_DRL], S[q, Q_DRR] = Fw[F_DELTA_R], Fw[F_DELTA_R + 1]
@@ -374,21 +413,11 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, G, S):
             S[q, Q_KSL], S[q, Q_KSR] = Fw[F_KALKER_S], Fw[F_KALKER_S + 1]
             S[q, Q_AL], S[q, Q_AR] = Fw[F_HERTZ_AREA], Fw[F_HERTZ_AREA + 1]
             S[q, Q_RISE], S[q, Q_RISERATE] = Fw[F_RISE], Fw[11]
-            onset_l = _two_point(TP, gauge, 0, P, I, bs)
-            onset_r = _two_point(TP, gauge, 1, P, I, bs)
-            cll, clr = ccl, ccr  # the flange is the profiles' own contact: springs at the check rails only
-            margin[w] = min(min(onset_l, ccl) - u, min(onset_r, ccr) + u)
         else:
             roll = P[P_SIGMA] * lam * u / b
             roll_rate_geo = P[P_SIGMA] * lam * ud / b  # d(roll)/dt (the JVP of the geometry)
-            dgamma = P[P_EPS] * u / b
-            S[q, Q_DRL], S[q, Q_DRR] = lam * u, -(lam * u)
-            S[q, Q_GL], S[q, Q_GR] = P[P_GAMMA0] + dgamma, P[P_GAMMA0] - dgamma
-            S[q, Q_RISE], S[q, Q_RISERATE] = 0.0, 0.0
-            gap = 0.5 * (gauge - P[P_FACE])
-            cll = min(gap, ccl)
-            clr = min(gap, ccr)
-            margin[w] = min(cll - u, clr + u)
+        cll, clr, mcl, mcr = _clearances(gauge, ccl, ccr, P, I, G, S)
+        margin[w] = min(mcl - u, mcr + u)
         roll_total = roll + cross_level
         roll_rate = roll_rate_geo + V * cross_level_rate
         S[R_POSE + bi, 3] = roll_total
@@ -489,8 +518,12 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, G, S):
 
         # normal loads: the two rail springs split by the wheelset's roll balance
         # (railjax.vehicle._dynamics._rail_spring_loads), smooth positive part
-        vert_minus_z = S[q, Q_VERT] + S[q, Q_RISE] - S[R_POSE + bi, 2]
-        defl_rate = V * S[q, Q_VERTRATE] + S[q, Q_RISERATE] - S[R_RATE + bi, 2]
+        if G is None:
+            vert_minus_z = S[q, Q_VERT] - S[R_POSE + bi, 2]
+            defl_rate = V * S[q, Q_VERTRATE] - S[R_RATE + bi, 2]
+        else:  # the profiles' rise of the wheelset
+            vert_minus_z = S[q, Q_VERT] + S[q, Q_RISE] - S[R_POSE + bi, 2]
+            defl_rate = V * S[q, Q_VERTRATE] + S[q, Q_RISERATE] - S[R_RATE + bi, 2]
         kl, kr = S[q, Q_KL], S[q, Q_KR]
         d_l = defl0_l + vert_minus_z
         d_r = defl0_r + vert_minus_z
@@ -502,15 +535,21 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, G, S):
         n_r = width * _softplus((0.5 * total + transfer) / width)
 
         # creepages; the rolling-radius difference of each wheel about the wheelset's mean radius
-        gam_l = S[q, Q_GL]
-        gam_r = S[q, Q_GR]
-        mean_dr = 0.5 * (S[q, Q_DRL] + S[q, Q_DRR])
-        dr_l = S[q, Q_DRL] - mean_dr
-        dr_r = S[q, Q_DRR] - mean_dr
         # (sign flips are exact: the same floating-point values as railjax's s_j = +1 / -1 products)
+        if G is None:
+            dgamma = P[P_EPS] * u / b
+            gam_l = P[P_GAMMA0] + dgamma
+            gam_r = P[P_GAMMA0] - dgamma
+            dr = lam * u
+            lon_l = -dr / r0 - b * psid / V
+            lon_r = dr / r0 + b * psid / V
+        else:
+            gam_l = S[q, Q_GL]
+            gam_r = S[q, Q_GR]
+            mean_dr = 0.5 * (S[q, Q_DRL] + S[q, Q_DRR])
+            lon_l = -(S[q, Q_DRL] - mean_dr) / r0 - b * psid / V
+            lon_r = -(S[q, Q_DRR] - mean_dr) / r0 + b * psid / V
         lat = (ud + r0 * roll_rate) / V - psi_rel
-        lon_l = -dr_l / r0 - b * psid / V
-        lon_r = -dr_r / r0 + b * psid / V
         spin_l = psid / V - math.sin(gam_l) / r0
         spin_r = psid / V + math.sin(gam_r) / r0
         tilt_l = gam_l + roll_total
@@ -523,21 +562,14 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, G, S):
         ratio_r = max(nn_r / q0, 1e-9)
         # at Q0: the vehicle's (conical tier, or fixed f_ij: exponent 0), or each contact's own
         # Hertz shape (profile tier)
-        fl_ref = [P[P_F11 + c] for c in range(4)]
-        fr_ref = [P[P_F11 + c] for c in range(4)]
-        if profile:
-            for c in range(4):
-                if P[P_E11 + c] != 0.0:
-                    fl_ref[c] = _kalker_f(KT, S[q, Q_KSL], S[q, Q_AL], P, I, c)
-                    fr_ref[c] = _kalker_f(KT, S[q, Q_KSR], S[q, Q_AR], P, I, c)
-        f11l = fl_ref[0] * ratio_l ** P[P_E11]
-        f22l = fl_ref[1] * ratio_l ** P[P_E11 + 1]
-        f23l = fl_ref[2] * ratio_l ** P[P_E11 + 2]
-        f33l = fl_ref[3] * ratio_l ** P[P_E11 + 3]
-        f11r = fr_ref[0] * ratio_r ** P[P_E11]
-        f22r = fr_ref[1] * ratio_r ** P[P_E11 + 1]
-        f23r = fr_ref[2] * ratio_r ** P[P_E11 + 2]
-        f33r = fr_ref[3] * ratio_r ** P[P_E11 + 3]
+        f11l = _reference_f(G, S, q, Q_KSL, Q_AL, P, I, 0) * ratio_l ** P[P_E11]
+        f22l = _reference_f(G, S, q, Q_KSL, Q_AL, P, I, 1) * ratio_l ** P[P_E11 + 1]
+        f23l = _reference_f(G, S, q, Q_KSL, Q_AL, P, I, 2) * ratio_l ** P[P_E11 + 2]
+        f33l = _reference_f(G, S, q, Q_KSL, Q_AL, P, I, 3) * ratio_l ** P[P_E11 + 3]
+        f11r = _reference_f(G, S, q, Q_KSR, Q_AR, P, I, 0) * ratio_r ** P[P_E11]
+        f22r = _reference_f(G, S, q, Q_KSR, Q_AR, P, I, 1) * ratio_r ** P[P_E11 + 1]
+        f23r = _reference_f(G, S, q, Q_KSR, Q_AR, P, I, 2) * ratio_r ** P[P_E11 + 2]
+        f33r = _reference_f(G, S, q, Q_KSR, Q_AR, P, I, 3) * ratio_r ** P[P_E11 + 3]
         fx_l = -f11l * lon_l
         fx_r = -f11r * lon_r
         fy_l = -f22l * lat - f23l * spin_l
@@ -667,8 +699,97 @@ def rk4_batch(P, I, E, Tc, Tr, G, y0, duration, n_save, substeps, min_margin, tr
                              trace[r] if keep_trace else trace[0], keep_trace)
 
 
-def run(problem: Problem, Tr: np.ndarray, substeps: int, *, n_save: int = 1001, keep_trace: bool = False):
-    """Integrate every realisation of Tr (n, 3, n_samples) with RK4 of step duration / ((n_save - 1) substeps).
+@numba.njit(**_JIT)
+def rk4_dense_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, n_steps, min_margin, trace, keep_trace):
+    """One crossing by RK4 in `n_steps` equal steps, any number (not tied to the save grid): the
+    margins at the n_save saved instants from the state's cubic Hermite interpolant between the
+    step points (q and dq/dt at both ends; fourth order, as RK4 itself), by `margins_only`; at a
+    saved instant that is a step point, the step's own margins. Per-wheelset minimum into
+    min_margin (W,), the margins into trace (n_save, W) if keep_trace."""
+    N = y0.shape[0]
+    n = N // 2
+    nw = I[I_NW]
+    y = y0.copy()
+    k1 = np.empty(N)
+    k2 = np.empty(N)
+    k3 = np.empty(N)
+    k4 = np.empty(N)
+    tmp = np.empty(N)
+    y_new = np.empty(N)
+    f_new = np.empty(N)
+    m = np.empty(nw)
+    m_new = np.empty(nw)
+    dummy = np.empty(nw)
+    S = scratch(I)
+    for w in range(nw):
+        min_margin[w] = np.inf
+    rhs(0.0, y, k1, m, P, I, E, Tc, Tr, G, S)
+    k = 0  # next saved instant
+    for j in range(n_steps):
+        t = duration * j / n_steps
+        t1 = duration * (j + 1) / n_steps
+        h = t1 - t
+        hh = 0.5 * h
+        for i in range(N):
+            tmp[i] = y[i] + hh * k1[i]
+        rhs(t + hh, tmp, k2, dummy, P, I, E, Tc, Tr, G, S)
+        for i in range(N):
+            tmp[i] = y[i] + hh * k2[i]
+        rhs(t + hh, tmp, k3, dummy, P, I, E, Tc, Tr, G, S)
+        for i in range(N):
+            tmp[i] = y[i] + h * k3[i]
+        rhs(t1, tmp, k4, dummy, P, I, E, Tc, Tr, G, S)
+        for i in range(N):
+            y_new[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        rhs(t1, y_new, f_new, m_new, P, I, E, Tc, Tr, G, S)  # the next step's first stage
+        while k < n_save and duration * k / (n_save - 1) <= t1 * (1.0 + 1e-14):
+            tk = duration * k / (n_save - 1)
+            theta = (tk - t) / h
+            if abs(tk - t) <= 1e-14 * duration:
+                for w in range(nw):
+                    dummy[w] = m[w]
+            elif abs(tk - t1) <= 1e-14 * duration:
+                for w in range(nw):
+                    dummy[w] = m_new[w]
+            else:
+                a = 1.0 - theta
+                h00 = a * a * (1.0 + 2.0 * theta)
+                h10 = theta * a * a
+                h01 = theta * theta * (3.0 - 2.0 * theta)
+                h11 = -theta * theta * a
+                for i in range(n):
+                    tmp[i] = h00 * y[i] + h10 * h * y[n + i] + h01 * y_new[i] + h11 * h * y_new[n + i]
+                margins_only(tk, tmp, dummy, P, I, Tc, Tr, G, S)
+            for w in range(nw):
+                min_margin[w] = min(min_margin[w], dummy[w])
+                if keep_trace:
+                    trace[k, w] = dummy[w]
+            k += 1
+        for i in range(N):
+            y[i] = y_new[i]
+            k1[i] = f_new[i]
+        for w in range(nw):
+            m[w] = m_new[w]
+    ok = k == n_save
+    for i in range(N):
+        if not np.isfinite(y[i]):
+            ok = False
+    return ok
+
+
+@numba.njit(parallel=True, **_JIT)
+def rk4_dense_batch(P, I, E, Tc, Tr, G, y0, duration, n_save, n_steps, min_margin, trace, keep_trace, ok):
+    """`rk4_dense_crossing` for every realisation Tr[r] (prange)."""
+    for r in numba.prange(Tr.shape[0]):
+        ok[r] = rk4_dense_crossing(P, I, E, Tc, Tr[r], G, y0, duration, n_save, n_steps, min_margin[r],
+                                   trace[r] if keep_trace else trace[0], keep_trace)
+
+
+def run(problem: Problem, Tr: np.ndarray, substeps: int, *, n_save: int = 1001, keep_trace: bool = False,
+        n_steps: int | None = None):
+    """Integrate every realisation of Tr (n, 3, n_samples) with RK4 of step duration / ((n_save - 1) substeps),
+    or, with n_steps, of step duration / n_steps and the margins at the saved instants interpolated
+    (`rk4_dense_crossing`; substeps is then ignored).
 
     Returns (min_margin (n, W), trace (n, n_save, W) or None, ok (n,) bool).
     """
@@ -678,8 +799,12 @@ def run(problem: Problem, Tr: np.ndarray, substeps: int, *, n_save: int = 1001, 
     min_margin = np.empty((nr, W))
     trace = np.empty((nr if keep_trace else 1, n_save, W))
     ok = np.empty(nr, dtype=np.bool_)
-    rk4_batch(problem.P, problem.I, problem.E, problem.Tc, Tr, problem.G, problem.y0, problem.duration, n_save, int(substeps),
-              min_margin, trace, keep_trace, ok)
+    if n_steps is not None:
+        rk4_dense_batch(problem.P, problem.I, problem.E, problem.Tc, Tr, problem.G, problem.y0, problem.duration, n_save,
+                        int(n_steps), min_margin, trace, keep_trace, ok)
+    else:
+        rk4_batch(problem.P, problem.I, problem.E, problem.Tc, Tr, problem.G, problem.y0, problem.duration, n_save,
+                  int(substeps), min_margin, trace, keep_trace, ok)
     return min_margin, (trace if keep_trace else None), ok
 
 
