@@ -634,6 +634,33 @@ def margins_at(ts, ys, P, I, E, Tc, Tr, G):
 
 
 # ----------------------------------------------------------------------------- fixed-step RK4
+@numba.njit(inline="always", **_JIT)
+def _rk4_step(t, h, y, k1, W, out, P, I, E, Tc, Tr, G, S):
+    """One classical RK4 step of size h from (t, y), k1 = f(t, y) given: y + h/6 (k1 + 2 k2 + 2 k3
+    + k4) into out (out may be y). W: the work arrays of `_work` (k2, k3, k4, the stage state)."""
+    k2, k3, k4, tmp, dummy = W
+    hh = 0.5 * h
+    N = y.shape[0]
+    for i in range(N):
+        tmp[i] = y[i] + hh * k1[i]
+    rhs(t + hh, tmp, k2, dummy, P, I, E, Tc, Tr, G, S)
+    for i in range(N):
+        tmp[i] = y[i] + hh * k2[i]
+    rhs(t + hh, tmp, k3, dummy, P, I, E, Tc, Tr, G, S)
+    for i in range(N):
+        tmp[i] = y[i] + h * k3[i]
+    rhs(t + h, tmp, k4, dummy, P, I, E, Tc, Tr, G, S)
+    h6 = h / 6.0
+    for i in range(N):
+        out[i] = y[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@numba.njit(inline="always", **_JIT)
+def _work(N, nw):
+    """RK4 stages k2, k3, k4, the stage state (N,) and a margin sink (nw,)."""
+    return np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(nw)
+
+
 @numba.njit(**_JIT)
 def rk4_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, substeps, min_margin, trace, keep_trace):
     """One crossing: RK4 with `substeps` steps per save interval; per-wheelset minimum margin
@@ -642,21 +669,15 @@ def rk4_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, substeps, min_margin,
     nw = I[I_NW]
     y = y0.copy()
     k1 = np.empty(N)
-    k2 = np.empty(N)
-    k3 = np.empty(N)
-    k4 = np.empty(N)
-    tmp = np.empty(N)
     m = np.empty(nw)
-    dummy = np.empty(nw)
+    W = _work(N, nw)
+    dummy = W[4]
     S = scratch(I)
-    for w in range(nw):
-        min_margin[w] = np.inf
+    min_margin[:] = np.inf
     for k in range(n_save - 1):
         t0 = duration * k / (n_save - 1)
         t1 = duration * (k + 1) / (n_save - 1)
         h = (t1 - t0) / substeps
-        hh = 0.5 * h
-        h6 = h / 6.0
         for j in range(substeps):
             t = t0 + j * h
             if j == 0:
@@ -667,36 +688,22 @@ def rk4_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, substeps, min_margin,
                         trace[k, w] = m[w]
             else:
                 rhs(t, y, k1, dummy, P, I, E, Tc, Tr, G, S)
-            for i in range(N):
-                tmp[i] = y[i] + hh * k1[i]
-            rhs(t + hh, tmp, k2, dummy, P, I, E, Tc, Tr, G, S)
-            for i in range(N):
-                tmp[i] = y[i] + hh * k2[i]
-            rhs(t + hh, tmp, k3, dummy, P, I, E, Tc, Tr, G, S)
-            for i in range(N):
-                tmp[i] = y[i] + h * k3[i]
-            rhs(t + h, tmp, k4, dummy, P, I, E, Tc, Tr, G, S)
-            for i in range(N):
-                y[i] = y[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            _rk4_step(t, h, y, k1, W, y, P, I, E, Tc, Tr, G, S)
     t_end = duration * (n_save - 1) / (n_save - 1)
     rhs(t_end, y, k1, m, P, I, E, Tc, Tr, G, S)
     for w in range(nw):
         min_margin[w] = min(min_margin[w], m[w])
         if keep_trace:
             trace[n_save - 1, w] = m[w]
-    ok = True
-    for i in range(N):
+    return _finite(y)
+
+
+@numba.njit(inline="always", **_JIT)
+def _finite(y):
+    for i in range(y.shape[0]):
         if not np.isfinite(y[i]):
-            ok = False
-    return ok
-
-
-@numba.njit(parallel=True, **_JIT)
-def rk4_batch(P, I, E, Tc, Tr, G, y0, duration, n_save, substeps, min_margin, trace, keep_trace, ok):
-    """`rk4_crossing` for every realisation Tr[r] (prange: one realisation per thread at a time)."""
-    for r in numba.prange(Tr.shape[0]):
-        ok[r] = rk4_crossing(P, I, E, Tc, Tr[r], G, y0, duration, n_save, substeps, min_margin[r],
-                             trace[r] if keep_trace else trace[0], keep_trace)
+            return False
+    return True
 
 
 @numba.njit(**_JIT)
@@ -711,36 +718,21 @@ def rk4_dense_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, n_steps, min_ma
     nw = I[I_NW]
     y = y0.copy()
     k1 = np.empty(N)
-    k2 = np.empty(N)
-    k3 = np.empty(N)
-    k4 = np.empty(N)
-    tmp = np.empty(N)
     y_new = np.empty(N)
     f_new = np.empty(N)
     m = np.empty(nw)
     m_new = np.empty(nw)
-    dummy = np.empty(nw)
+    W = _work(N, nw)
+    tmp, dummy = W[3], W[4]  # the stage state's array doubles as the interpolated state
     S = scratch(I)
-    for w in range(nw):
-        min_margin[w] = np.inf
+    min_margin[:] = np.inf
     rhs(0.0, y, k1, m, P, I, E, Tc, Tr, G, S)
     k = 0  # next saved instant
     for j in range(n_steps):
         t = duration * j / n_steps
         t1 = duration * (j + 1) / n_steps
         h = t1 - t
-        hh = 0.5 * h
-        for i in range(N):
-            tmp[i] = y[i] + hh * k1[i]
-        rhs(t + hh, tmp, k2, dummy, P, I, E, Tc, Tr, G, S)
-        for i in range(N):
-            tmp[i] = y[i] + hh * k2[i]
-        rhs(t + hh, tmp, k3, dummy, P, I, E, Tc, Tr, G, S)
-        for i in range(N):
-            tmp[i] = y[i] + h * k3[i]
-        rhs(t1, tmp, k4, dummy, P, I, E, Tc, Tr, G, S)
-        for i in range(N):
-            y_new[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        _rk4_step(t, h, y, k1, W, y_new, P, I, E, Tc, Tr, G, S)
         rhs(t1, y_new, f_new, m_new, P, I, E, Tc, Tr, G, S)  # the next step's first stage
         while k < n_save and duration * k / (n_save - 1) <= t1 * (1.0 + 1e-14):
             tk = duration * k / (n_save - 1)
@@ -770,19 +762,19 @@ def rk4_dense_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, n_steps, min_ma
             k1[i] = f_new[i]
         for w in range(nw):
             m[w] = m_new[w]
-    ok = k == n_save
-    for i in range(N):
-        if not np.isfinite(y[i]):
-            ok = False
-    return ok
+    return k == n_save and _finite(y)
 
 
 @numba.njit(parallel=True, **_JIT)
-def rk4_dense_batch(P, I, E, Tc, Tr, G, y0, duration, n_save, n_steps, min_margin, trace, keep_trace, ok):
-    """`rk4_dense_crossing` for every realisation Tr[r] (prange)."""
+def rk4_batch(P, I, E, Tc, Tr, G, y0, duration, n_save, steps, dense, min_margin, trace, keep_trace, ok):
+    """Every realisation Tr[r] (prange: one realisation per thread at a time): `rk4_crossing` with
+    `steps` substeps per save interval, or with dense, `rk4_dense_crossing` with `steps` steps."""
     for r in numba.prange(Tr.shape[0]):
-        ok[r] = rk4_dense_crossing(P, I, E, Tc, Tr[r], G, y0, duration, n_save, n_steps, min_margin[r],
-                                   trace[r] if keep_trace else trace[0], keep_trace)
+        tr = trace[r] if keep_trace else trace[0]
+        if dense:
+            ok[r] = rk4_dense_crossing(P, I, E, Tc, Tr[r], G, y0, duration, n_save, steps, min_margin[r], tr, keep_trace)
+        else:
+            ok[r] = rk4_crossing(P, I, E, Tc, Tr[r], G, y0, duration, n_save, steps, min_margin[r], tr, keep_trace)
 
 
 def run(problem: Problem, Tr: np.ndarray, substeps: int, *, n_save: int = 1001, keep_trace: bool = False,
@@ -799,12 +791,9 @@ def run(problem: Problem, Tr: np.ndarray, substeps: int, *, n_save: int = 1001, 
     min_margin = np.empty((nr, W))
     trace = np.empty((nr if keep_trace else 1, n_save, W))
     ok = np.empty(nr, dtype=np.bool_)
-    if n_steps is not None:
-        rk4_dense_batch(problem.P, problem.I, problem.E, problem.Tc, Tr, problem.G, problem.y0, problem.duration, n_save,
-                        int(n_steps), min_margin, trace, keep_trace, ok)
-    else:
-        rk4_batch(problem.P, problem.I, problem.E, problem.Tc, Tr, problem.G, problem.y0, problem.duration, n_save,
-                  int(substeps), min_margin, trace, keep_trace, ok)
+    dense = n_steps is not None
+    rk4_batch(problem.P, problem.I, problem.E, problem.Tc, Tr, problem.G, problem.y0, problem.duration, n_save,
+              int(n_steps if dense else substeps), dense, min_margin, trace, keep_trace, ok)
     return min_margin, (trace if keep_trace else None), ok
 
 
