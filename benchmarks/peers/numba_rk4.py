@@ -289,7 +289,7 @@ def _clearances(gauge, ccl, ccr, P, I, G, S):
 @numba.njit(**_JIT)
 def margins_only(t, y, margin, P, I, Tc, Tr, G, S):
     """The flange margins (W,) of `rhs` at (t, y) into `margin`, without the forces."""
-    n, nb, nw, ne, ns = I[I_NDOF], I[I_NB], I[I_NW], I[I_NE], I[I_NSAMP]
+    n, nw, ne, ns = I[I_NDOF], I[I_NW], I[I_NE], I[I_NSAMP]
     o_wy = I_NSCALAR + 2 * n + nw + 2 * ne  # each wheelset's lateral dof (after the index lists)
     pos = P[P_X0] + P[P_SPEED] * t - 0.5 * P[P_DECEL] * t * t
     for w in range(nw):
