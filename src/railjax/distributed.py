@@ -24,9 +24,11 @@ reads the coordinator, process count and id from SLURM's environment (README, "R
 
 from __future__ import annotations
 
+import concurrent.futures
 import os
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 
@@ -136,10 +138,6 @@ class Workers:
         chunk [start, start + keep) of a chunk size `batch` (which sets the programs' width, so
         that a run compiles one program); returns the outputs (numpy), concatenated over the
         programs, at least `keep` rows."""
-        import concurrent.futures
-
-        import jax.numpy as jnp
-
         width = max(2, -(-batch // self.count))
         if self._cpu:
             width = max(2, min(width, CPU_PROGRAM_WIDTH))

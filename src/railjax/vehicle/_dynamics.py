@@ -191,14 +191,8 @@ class VehicleDynamics(eqx.Module):
         (`ContactState.margin`), so its minimum over a crossing can be refined between saved
         instants (`railjax.stability.refined_minimum`).
         """
-        lay = self.layout
-        ws = lay.wheelsets
-        x_ws = self.position_at(t) + self.body_x_offsets()[ws]
-        tp = self.track.at(x_ws)
-        pose = jnp.zeros((len(lay.bodies), 6), dtype=q.dtype).at[lay.dof_body, lay.dof_component].set(q)
-        u = pose[ws, Y] - tp.alignment
-        onset = self._two_point_onset(tp)
-        return jnp.stack([onset[:, 0] - u, tp.check_clearance[:, 0] - u, onset[:, 1] + u, tp.check_clearance[:, 1] + u], axis=-1)
+        tp = self.track.at(self.position_at(t) + self.body_x_offsets()[self.layout.wheelsets])
+        return _sides(self._two_point_onset(tp), tp.check_clearance, q[self._wheelset_lateral_dofs()] - tp.alignment)
 
     def side_margins_and_rates(self, t, y) -> tuple[Float[Array, "w 4"], Float[Array, "w 4"]]:
         """`side_margins` at time t (s) and state y = (q, dq/dt), and their time derivatives (m/s):
@@ -224,24 +218,19 @@ class VehicleDynamics(eqx.Module):
         else:
             onset, onset_rate = jax.jvp(lambda g, i: self._two_point_onset(tp, gauge=g, inclination=i), (tp.gauge, incl),
                                         (V * tp.gauge_slope, V * tp.inclination_slope))
-        check, check_rate = tp.check_clearance, V * tp.check_clearance_slope
-        values = jnp.stack([onset[:, 0] - u, check[:, 0] - u, onset[:, 1] + u, check[:, 1] + u], axis=-1)
-        rates = jnp.stack([onset_rate[:, 0] - ud, check_rate[:, 0] - ud, onset_rate[:, 1] + ud, check_rate[:, 1] + ud], axis=-1)
-        return values, rates
+        # the margins are linear in (onset, check clearance, u): their rates are the same combination of the rates
+        return (_sides(onset, tp.check_clearance, u),
+                _sides(onset_rate, V * tp.check_clearance_slope, ud))
 
     def _wheelset_lateral_dofs(self) -> np.ndarray:
         """Index in q of each wheelset's lateral displacement (static)."""
         lay = self.layout
-        index = {(int(b), int(c)): k for k, (b, c) in enumerate(zip(lay.dof_body, lay.dof_component))}
-        return np.array([index[(int(w), Y)] for w in lay.wheelsets], dtype=np.int32)
+        return np.array([lay.dof_index(lay.bodies[w].name, "y") for w in lay.wheelsets], dtype=np.int32)
 
     def lateral_displacement(self, t, q) -> Float[Array, "w"]:
         """Each wheelset's lateral displacement relative to the track centre line u, m."""
-        lay = self.layout
-        ws = lay.wheelsets
-        tp = self.track.at(self.position_at(t) + self.body_x_offsets()[ws])
-        pose = jnp.zeros((len(lay.bodies), 6), dtype=q.dtype).at[lay.dof_body, lay.dof_component].set(q)
-        return pose[ws, Y] - tp.alignment
+        tp = self.track.at(self.position_at(t) + self.body_x_offsets()[self.layout.wheelsets])
+        return q[self._wheelset_lateral_dofs()] - tp.alignment
 
     def _two_point_onset(self, tp, gauge=None, inclination=None) -> Float[Array, "w 2"]:
         """Lateral displacement towards each rail at which the wheel's second contact, on the
@@ -390,6 +379,12 @@ class VehicleDynamics(eqx.Module):
 
     def __call__(self, t, y, args=None):
         return self.evaluate(t, y)[0]
+
+
+def _sides(onset, check, u) -> Float[Array, "w 4"]:
+    """The four side margins (`VehicleDynamics.side_margins`) from the two-point onsets and
+    check-rail clearances (w, 2) and the lateral displacements u (w,)."""
+    return jnp.stack([onset[:, 0] - u, check[:, 0] - u, onset[:, 1] + u, check[:, 1] + u], axis=-1)
 
 
 MAX_TABULATED_INCLINATIONS = 4
