@@ -49,8 +49,8 @@ P_NSCALAR = 37  # then: W wheelset x offsets, n_dof masses
 
 # I: integers (sizes and flags first, then the index lists)
 I_NDOF, I_NB, I_NW, I_NE, I_SMOOTH, I_SATURATE, I_NSAMP = 0, 1, 2, 3, 4, 5, 6
-I_PROFILE, I_NY, I_NG, I_NKS = 7, 8, 9, 10  # contact tier (1: profile) and the profile tables' sizes
-I_NSCALAR = 11  # then: dof_body (n), dof_component (n), wheelset bodies (W), element lower (ne), upper (ne),
+I_NY, I_NG, I_NKS = 7, 8, 9  # the profile tables' sizes (the tier itself: G is None for the conical)
+I_NSCALAR = 10  # then: dof_body (n), dof_component (n), wheelset bodies (W), element lower (ne), upper (ne),
 # each wheelset's lateral degree of freedom (W)
 
 # G: the profile tier's tables (`railjax.contact.ProfileGeometry`, one inclination), a tuple
@@ -69,8 +69,8 @@ TR_GAUGE, TR_CCL, TR_CCR = 0, 1, 2
 # wheelset scratch row (Q_*: columns of the per-wheelset scratch)
 Q_U, Q_UD, Q_PSI, Q_PSID, Q_ROLL, Q_ROLLRATE, Q_CLL, Q_CLR = 0, 1, 2, 3, 4, 5, 6, 7
 Q_VERT, Q_VERTRATE, Q_KL, Q_KR, Q_V = 8, 9, 10, 11, 12
-Q_DRL, Q_DRR, Q_GL, Q_GR, Q_KSL, Q_KSR, Q_AL, Q_AR, Q_RISE, Q_RISERATE = 13, 14, 15, 16, 17, 18, 19, 20, 21, 22
-Q_NCOL = 23
+Q_TABLE = 13  # profile tier: the running table's fields at the wheelset (F_* order), then the roll and rise rates
+Q_NCOL = Q_TABLE + 12
 
 DEFAULT_SPEED = railjax.kmh_to_ms(300.0)
 DEFAULT_SUBSTEPS = 2
@@ -192,7 +192,7 @@ def build_problem(vehicle, turnout, speed=DEFAULT_SPEED, *, duration=None, creep
 
     I = np.concatenate([
         np.array([n, nb, W, len(lay.elements), int(flange == "smooth"), int(creep_law == "vermeulen_johnson"),
-                  turnout.n_samples, int(contact == "profile"), *sizes], dtype=np.int64),
+                  turnout.n_samples, *sizes], dtype=np.int64),
         dof_body, dof_comp, ws, lower, upper,
         [next(d for d in range(n) if dof_body[d] == w and dof_comp[d] == 1) for w in ws],
     ]).astype(np.int64)

@@ -99,21 +99,12 @@ from .common import (
     P_YSTEP,
     Q_CLL,
     Q_CLR,
-    Q_AL,
-    Q_AR,
-    Q_DRL,
-    Q_DRR,
-    Q_GL,
-    Q_GR,
-    Q_KSL,
-    Q_KSR,
-    Q_RISE,
-    Q_RISERATE,
     Q_KL,
     Q_KR,
     Q_NCOL,
     Q_PSI,
     Q_PSID,
+    Q_TABLE,
     Q_ROLL,
     Q_ROLLRATE,
     Q_U,
@@ -241,8 +232,8 @@ def _basis(t, out, slope):
 
 @numba.njit(inline="always", **_JIT)
 def _patch(PT, u, gauge, u_rate, gauge_rate, P, I, F, bt, bs):
-    """Every field of the running table at (u, G) into F[0:10] and the roll and rise rates into
-    F[10:12] (`ProfileGeometry._patch` with rates: the 16 corner weights hs[b, q] ht[a, p] in the
+    """Every field of the running table at (u, G) into F[0:10] (the F_* order) and the roll and
+    rise rates into F[10:12] (`ProfileGeometry._patch` with rates: the 16 corner weights hs[b, q] ht[a, p] in the
     cell row's order (b, a, q, p), their rates from the basis slopes; zero rate where clamped)."""
     ny, ng = I[I_NY], I[I_NG]
     i, t, in_u = _cell(u, P[P_Y0], P[P_YSTEP], ny)
@@ -278,7 +269,7 @@ def _clearances(gauge, ccl, ccr, P, I, G, S):
     spring's dead band and the two-point limit; the profile tier's limit is the profiles'
     two-point onset, its springs the check rails only (`VehicleDynamics.evaluate`)."""
     if G is not None:
-        bs = S[S.shape[0] - 1, 8:16]
+        bs = S[S.shape[0] - 1, 8:16]  # the bases' row (`scratch`)
         return ccl, ccr, min(_two_point(G[1], gauge, 0, P, I, bs), ccl), min(_two_point(G[1], gauge, 1, P, I, bs), ccr)
     gap = 0.5 * (gauge - P[P_FACE])
     cll = min(gap, ccl)
@@ -323,13 +314,13 @@ def _kalker_f(KT, s, area, P, I, c):
 
 
 @numba.njit(inline="always", **_JIT)
-def _reference_f(G, S, q, col_s, col_area, P, I, c):
-    """f_c at Q0 of the contact whose Kalker abscissa and Hertz area factor are S[q, col_s],
-    S[q, col_area]: the vehicle's (conical tier, or a fixed f_ij: load exponent 0), else the
-    contact's own from its Hertz shape (`_kalker_f`)."""
+def _reference_f(G, S, q, side, P, I, c):
+    """f_c at Q0 of the contact on `side` (0 left, 1 right) of the wheelset in scratch row q: the
+    vehicle's (conical tier, or a fixed f_ij: load exponent 0), else the contact's own from its
+    tabulated Hertz shape (`_kalker_f`)."""
     if G is not None:
         if P[P_E11 + c] != 0.0:
-            return _kalker_f(G[2], S[q, col_s], S[q, col_area], P, I, c)
+            return _kalker_f(G[2], S[q, Q_TABLE + F_KALKER_S + side], S[q, Q_TABLE + F_HERTZ_AREA + side], P, I, c)
     return P[P_F11 + c]
 
 
@@ -346,7 +337,7 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, G, S):
     """dy/dt of `VehicleDynamics.evaluate` into `out` (2 n_dof,) and the flange margins (W,) into `margin`.
 
     P, I, E, Tc, G: `common.Problem` arrays; Tr: (3, n_samples) gauge and check-rail clearances
-    of one realisation; S: scratch (3 nb + W + 2, Q_NCOL), see `scratch`.
+    of one realisation; S: scratch (3 nb + W + 1, Q_NCOL), see `scratch`.
     """
     n = I[I_NDOF]
     nb = I[I_NB]
@@ -403,16 +394,11 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, G, S):
         psi_rel = S[R_POSE + bi, 5] - al_d
         psid = S[R_RATE + bi, 5]  # absolute yaw rate: the longitudinal and spin creepages
         q = R_WS + w
-        if G is not None:  # the running table at (u, G) with the roll and rise rates
-            Fw = S[3 * nb + nw, 0:12]  # the patch's fields and rates, then its two bases
-            _patch(G[0], u, gauge, ud, V * gauge_d, P, I, Fw, S[3 * nb + nw + 1, 0:8], S[3 * nb + nw + 1, 8:16])
-            roll = Fw[F_ROLL]
-            roll_rate_geo = Fw[10]
-            S[q, Q_DRL], S[q, Q_DRR] = Fw[F_DELTA_R], Fw[F_DELTA_R + 1]
-            S[q, Q_GL], S[q, Q_GR] = Fw[F_GAMMA], Fw[F_GAMMA + 1]
-            S[q, Q_KSL], S[q, Q_KSR] = Fw[F_KALKER_S], Fw[F_KALKER_S + 1]
-            S[q, Q_AL], S[q, Q_AR] = Fw[F_HERTZ_AREA], Fw[F_HERTZ_AREA + 1]
-            S[q, Q_RISE], S[q, Q_RISERATE] = Fw[F_RISE], Fw[11]
+        if G is not None:  # the running table at (u, G) with the roll and rise rates, kept in the wheelset's row
+            last = S.shape[0] - 1  # the bases' row (`scratch`)
+            _patch(G[0], u, gauge, ud, V * gauge_d, P, I, S[q, Q_TABLE:Q_TABLE + 12], S[last, 0:8], S[last, 8:16])
+            roll = S[q, Q_TABLE + F_ROLL]
+            roll_rate_geo = S[q, Q_TABLE + 10]
         else:
             roll = P[P_SIGMA] * lam * u / b
             roll_rate_geo = P[P_SIGMA] * lam * ud / b  # d(roll)/dt (the JVP of the geometry)
@@ -522,8 +508,8 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, G, S):
             vert_minus_z = S[q, Q_VERT] - S[R_POSE + bi, 2]
             defl_rate = V * S[q, Q_VERTRATE] - S[R_RATE + bi, 2]
         else:  # the profiles' rise of the wheelset
-            vert_minus_z = S[q, Q_VERT] + S[q, Q_RISE] - S[R_POSE + bi, 2]
-            defl_rate = V * S[q, Q_VERTRATE] + S[q, Q_RISERATE] - S[R_RATE + bi, 2]
+            vert_minus_z = S[q, Q_VERT] + S[q, Q_TABLE + F_RISE] - S[R_POSE + bi, 2]
+            defl_rate = V * S[q, Q_VERTRATE] + S[q, Q_TABLE + 11] - S[R_RATE + bi, 2]
         kl, kr = S[q, Q_KL], S[q, Q_KR]
         d_l = defl0_l + vert_minus_z
         d_r = defl0_r + vert_minus_z
@@ -544,11 +530,12 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, G, S):
             lon_l = -dr / r0 - b * psid / V
             lon_r = dr / r0 + b * psid / V
         else:
-            gam_l = S[q, Q_GL]
-            gam_r = S[q, Q_GR]
-            mean_dr = 0.5 * (S[q, Q_DRL] + S[q, Q_DRR])
-            lon_l = -(S[q, Q_DRL] - mean_dr) / r0 - b * psid / V
-            lon_r = -(S[q, Q_DRR] - mean_dr) / r0 + b * psid / V
+            gam_l = S[q, Q_TABLE + F_GAMMA]
+            gam_r = S[q, Q_TABLE + F_GAMMA + 1]
+            dr_l, dr_r = S[q, Q_TABLE + F_DELTA_R], S[q, Q_TABLE + F_DELTA_R + 1]
+            mean_dr = 0.5 * (dr_l + dr_r)
+            lon_l = -(dr_l - mean_dr) / r0 - b * psid / V
+            lon_r = -(dr_r - mean_dr) / r0 + b * psid / V
         lat = (ud + r0 * roll_rate) / V - psi_rel
         spin_l = psid / V - math.sin(gam_l) / r0
         spin_r = psid / V + math.sin(gam_r) / r0
@@ -562,14 +549,14 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, G, S):
         ratio_r = max(nn_r / q0, 1e-9)
         # at Q0: the vehicle's (conical tier, or fixed f_ij: exponent 0), or each contact's own
         # Hertz shape (profile tier)
-        f11l = _reference_f(G, S, q, Q_KSL, Q_AL, P, I, 0) * ratio_l ** P[P_E11]
-        f22l = _reference_f(G, S, q, Q_KSL, Q_AL, P, I, 1) * ratio_l ** P[P_E11 + 1]
-        f23l = _reference_f(G, S, q, Q_KSL, Q_AL, P, I, 2) * ratio_l ** P[P_E11 + 2]
-        f33l = _reference_f(G, S, q, Q_KSL, Q_AL, P, I, 3) * ratio_l ** P[P_E11 + 3]
-        f11r = _reference_f(G, S, q, Q_KSR, Q_AR, P, I, 0) * ratio_r ** P[P_E11]
-        f22r = _reference_f(G, S, q, Q_KSR, Q_AR, P, I, 1) * ratio_r ** P[P_E11 + 1]
-        f23r = _reference_f(G, S, q, Q_KSR, Q_AR, P, I, 2) * ratio_r ** P[P_E11 + 2]
-        f33r = _reference_f(G, S, q, Q_KSR, Q_AR, P, I, 3) * ratio_r ** P[P_E11 + 3]
+        f11l = _reference_f(G, S, q, 0, P, I, 0) * ratio_l ** P[P_E11]
+        f22l = _reference_f(G, S, q, 0, P, I, 1) * ratio_l ** P[P_E11 + 1]
+        f23l = _reference_f(G, S, q, 0, P, I, 2) * ratio_l ** P[P_E11 + 2]
+        f33l = _reference_f(G, S, q, 0, P, I, 3) * ratio_l ** P[P_E11 + 3]
+        f11r = _reference_f(G, S, q, 1, P, I, 0) * ratio_r ** P[P_E11]
+        f22r = _reference_f(G, S, q, 1, P, I, 1) * ratio_r ** P[P_E11 + 1]
+        f23r = _reference_f(G, S, q, 1, P, I, 2) * ratio_r ** P[P_E11 + 2]
+        f33r = _reference_f(G, S, q, 1, P, I, 3) * ratio_r ** P[P_E11 + 3]
         fx_l = -f11l * lon_l
         fx_r = -f11r * lon_r
         fy_l = -f22l * lat - f23l * spin_l
@@ -607,9 +594,9 @@ def _vj_factor(fx, fy, friction_limit):
 
 @numba.njit(**_JIT)
 def scratch(I):
-    """Scratch array for `rhs`: rows pose, rate, wrench of each body, one row per wheelset, then two
-    rows for the profile table's lookup."""
-    return np.zeros((3 * I[I_NB] + I[I_NW] + 2, Q_NCOL))
+    """Scratch array for `rhs`: rows pose, rate, wrench of each body, one row per wheelset, then the
+    profile table's Hermite bases (the last row)."""
+    return np.zeros((3 * I[I_NB] + I[I_NW] + 1, Q_NCOL))
 
 
 @numba.njit(**_JIT)
