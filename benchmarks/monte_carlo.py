@@ -9,7 +9,12 @@ contact tier's calibrated std, the realisation k of fold_in(key, k)), one crossi
 default coach at constant speed in the contact tier `--contact` (default: the profile tier,
 what `railjax sts` runs; every peer runs the same tier), and its
 minimum flange margin per wheelset: railjax refines it along its steps (`railjax.monte_carlo`),
-the peers take the smallest of 1001 saved instants (railjax does more work per crossing).
+the peers take the smallest of 1001 saved instants (railjax does more work per crossing), and
+the safety maxima (`railjax.montecarlo.SAFETY_OUTPUTS`: 2 m means of Y/Q and SumY, the 100 m rms,
+the wheel loads) from the contact forces at the 1001 instants, which railjax's Monte Carlo
+returns with every crossing: the numba peer computes them too (`numba`, equal work:
+`ratio_vs_numba`) and is also timed without them (`numba_margins`: `ratio_vs_numba_margins_only`);
+the scan peer computes the minima only (its ratio understates railjax's lead).
 Methods (benchmarks/peers/, identical equations of motion and realisations):
 
 * railjax: `railjax.monte_carlo(..., progress=False, keep_traces=False)`, the default path
@@ -55,7 +60,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # benchmarks.pe
 
 import railjax
 from benchmarks.peers import common, numba_rk4, scan_rk4, solve_ivp_loop
-from railjax.montecarlo import MC_SOLVER_OPTIONS
+from railjax.montecarlo import MC_SOLVER_OPTIONS, SAFETY_OUTPUTS
 
 REFERENCE_OPTIONS = railjax.SolverOptions(rtol=1e-9, atol=1e-12)
 
@@ -95,6 +100,11 @@ def _timed(fn):
     t0 = time.perf_counter()
     out = fn()
     return out, time.perf_counter() - t0
+
+
+def _safety_array(result) -> np.ndarray:
+    """The safety maxima (n, 5) of a one-speed `MonteCarloResult`, in `SAFETY_OUTPUTS` order."""
+    return np.stack([np.asarray(result.safety_maxima[k][0]) for k in SAFETY_OUTPUTS], axis=-1)
 
 
 def _um(x) -> float:
@@ -172,17 +182,17 @@ def main():
                  "trace_error_um": _um(np.abs(rj.margin_trace[0] - ref_trace).max()),
                  "refined_min_error_um": _um(np.abs(rj.min_margin_per_wheelset[0] - ref.min_margin_per_wheelset[0]).max())})
     Tr_acc = common.realisation_arrays(turnout, key, np.arange(n_acc), generator)
-    (_, _, _), compile_s["numba_first_call_s"] = _timed(  # compile, or load numba's cache
+    (_, _, _, _), compile_s["numba_first_call_s"] = _timed(  # compile, or load numba's cache
         lambda: numba_rk4.run(problem, Tr_acc[:1], substeps_list[0]))
     for m in substeps_list:
-        mn, tr, ok = numba_rk4.run(problem, Tr_acc, m, keep_trace=True)
+        mn, tr, ok, _ = numba_rk4.run(problem, Tr_acc, m, keep_trace=True)
         rows.append({"method": f"RK4 fixed step {numba_rk4.step_size(problem, m) * 1e3:.4f} ms ({m} per save interval)",
                      "key": f"rk4_{m}", "substeps": m, "step_s": numba_rk4.step_size(problem, m),
                      "steps_per_crossing": (n_save - 1) * m, "rhs_per_crossing": 4 * (n_save - 1) * m + 1,
                      "min_margin_error_um": _um(np.abs(mn - ref_min).max()),
                      "trace_error_um": _um(np.abs(tr - ref_trace).max()), "ok": bool(ok.all())})
     for N in dense_list:  # numba only: steps between the save grid's, the saved margins interpolated
-        mn, tr, ok = numba_rk4.run(problem, Tr_acc, None, keep_trace=True, n_steps=N)
+        mn, tr, ok, _ = numba_rk4.run(problem, Tr_acc, None, keep_trace=True, n_steps=N)
         rows.append({"method": f"RK4 fixed step {duration / N * 1e3:.4f} ms ({N} steps, margins interpolated; numba)",
                      "key": f"rk4_dense_{N}", "substeps": None, "n_steps": N, "step_s": duration / N,
                      "steps_per_crossing": N, "rhs_per_crossing": 4 * N + 1,
@@ -237,6 +247,19 @@ def main():
     print(f"  -> equal accuracy: numba RK4 step {chosen['step_s'] * 1e3:.4f} ms ({chosen['steps_per_crossing']} steps), "
           f"error {chosen['min_margin_error_um']:.3f} um <= railjax default {target:.3f} um; scan RK4 on the save grid "
           f"{scan_choice['step_s'] * 1e3:.4f} ms ({substeps} per save interval)")
+    # the safety maxima (railjax computes them in every crossing; numba in its equal-work mode):
+    # their largest relative error against the reference, per quantity
+    # (on the Monte Carlo's default grid, as in the throughput runs: the forces at every
+    # SAFETY_STRIDE-th of its instants, the peers' 1001; the runs above save 1001 instants only)
+    plain = dict(progress=False, keep_traces=False, contact=contact, generator=generator)
+    ref_safety = _safety_array(railjax.monte_carlo(vehicle, turnout, [speed], n_acc, key, options=REFERENCE_OPTIONS, **plain))
+    rj_safety = _safety_array(railjax.monte_carlo(vehicle, turnout, [speed], n_acc, key, batch_size=batch, **plain))
+    _, _, _, nb_safety = numba_rk4.run(problem, Tr_acc, substeps_numba, n_steps=numba_steps, safety=True)
+    safety_error = {"railjax": dict(zip(SAFETY_OUTPUTS, np.abs(rj_safety / ref_safety - 1).max(axis=0).tolist())),
+                    "numba": dict(zip(SAFETY_OUTPUTS, np.abs(nb_safety / ref_safety - 1).max(axis=0).tolist()))}
+    for name, errors in safety_error.items():
+        print(f"  safety maxima, largest relative error ({name}): "
+              + ", ".join(f"{k} {100 * v:.2f} %" for k, v in errors.items()))
 
     # ------------------------------------------------------------------ warm-up of the peers
     common.realisation_chunks(turnout, key, batch, batch, generator)  # compile the realisations' chunk shape
@@ -249,11 +272,13 @@ def main():
           f"numba prange over {info['numba_threads']} threads):")
     table = []
     for n in sizes:
-        def numba_all(n=n):
+        def numba_all(n=n, safety=True):
             Tr = common.realisation_chunks(turnout, key, n, batch, generator)  # realisations included in the time
-            return numba_rk4.run(problem, Tr, substeps_numba, n_steps=numba_steps)
+            return numba_rk4.run(problem, Tr, substeps_numba, n_steps=numba_steps, safety=safety)
 
-        methods = {"railjax": lambda n=n: mc(n), "numba": numba_all,
+        # "numba": the same outputs as railjax's Monte Carlo (the minimum margins and the safety
+        # maxima of the contact forces at the 1001 instants); "numba_margins": the minima only
+        methods = {"railjax": lambda n=n: mc(n), "numba": numba_all, "numba_margins": lambda n=n: numba_all(n, False),
                    "scan": lambda n=n: scan_rk4.run(vehicle, turnout, speed, duration, n, key, substeps, **scan)}
         times = {name: [] for name in methods}
         out = {}
@@ -261,10 +286,12 @@ def main():
             for name, fn in methods.items():
                 out[name], t = _timed(fn)
                 times[name].append(t)
-        (rj_min, rj_status, rj_steps), (nb_min, _, nb_ok), (sc_min, _, sc_ok) = out["railjax"], out["numba"], out["scan"]
+        (rj_min, rj_status, rj_steps), (nb_min, _, nb_ok, _), (sc_min, _, sc_ok) = out["railjax"], out["numba"], out["scan"]
         t_rj, t_nb, t_sc = min(times["railjax"]), min(times["numba"]), min(times["scan"])
-        row = {"n": n, "railjax_s": t_rj, "numba_s": t_nb, "scan_s": t_sc,
-               "railjax_per_s": n / t_rj, "numba_per_s": n / t_nb, "scan_per_s": n / t_sc,
+        t_nbm = min(times["numba_margins"])
+        row = {"n": n, "railjax_s": t_rj, "numba_s": t_nb, "numba_margins_only_s": t_nbm, "scan_s": t_sc,
+               "railjax_per_s": n / t_rj, "numba_per_s": n / t_nb, "numba_margins_only_per_s": n / t_nbm,
+               "scan_per_s": n / t_sc,
                "railjax_mean_steps": rj_steps, "railjax_failures": int((rj_status != 0).sum()),
                "numba_failures": int((~nb_ok).sum()), "scan_failures": int((~sc_ok).sum()),
                "max_abs_diff_numba_vs_railjax_um": _um(np.abs(nb_min - rj_min).max()),
@@ -275,7 +302,7 @@ def main():
                "p_stable_scan": float(np.mean(sc_min.min(axis=1) >= 0)), "all_times_s": times}
         table.append(row)
         print(f"  n = {n:5d}: railjax {row['railjax_per_s']:7.1f}/s ({t_rj:7.1f} s)   numba {row['numba_per_s']:7.1f}/s "
-              f"({t_nb:6.1f} s)   scan {row['scan_per_s']:7.1f}/s ({t_sc:6.1f} s)   "
+              f"({t_nb:6.1f} s; margins only {row['numba_margins_only_per_s']:7.1f}/s)   scan {row['scan_per_s']:7.1f}/s ({t_sc:6.1f} s)   "
               f"max |min margin - railjax| numba {row['max_abs_diff_numba_vs_railjax_um']:.2f} um, "
               f"scan {row['max_abs_diff_scan_vs_railjax_um']:.2f} um (scan - numba {row['max_abs_diff_scan_vs_numba_um']:.1e} um); P_STS {row['p_stable_railjax']:.3f} / "
               f"{row['p_stable_numba']:.3f} / {row['p_stable_scan']:.3f}")
@@ -301,6 +328,7 @@ def main():
     last = table[-1]
     t_rj_per = last["railjax_s"] / last["n"]
     ratios = {"ratio_vs_numba": (last["numba_s"] / last["n"]) / t_rj_per,
+              "ratio_vs_numba_margins_only": (last["numba_margins_only_s"] / last["n"]) / t_rj_per,
               "ratio_vs_scan": (last["scan_s"] / last["n"]) / t_rj_per,
               "ratio_vs_solve_ivp": py["s"] / t_rj_per,
               "ratio_vs_solve_ivp_numba_rhs": (t_ivp / n_ivp) / t_rj_per}
@@ -311,7 +339,7 @@ def main():
               first, compile_s["railjax_compile_s_estimate"], compile_s["scan_first_call_s"],
               compile_s["scan_compile_s_estimate"], compile_s["numba_first_call_s"]))
     print(f"time per crossing relative to railjax at n = {last['n']} (> 1: railjax faster): "
-          f"numba {ratios['ratio_vs_numba']:.3f}, scan {ratios['ratio_vs_scan']:.3f}, "
+          f"numba {ratios['ratio_vs_numba']:.3f} (margins only {ratios['ratio_vs_numba_margins_only']:.3f}), scan {ratios['ratio_vs_scan']:.3f}, "
           f"solve_ivp {ratios['ratio_vs_solve_ivp']:.0f} (plain-Python RHS) / {ratios['ratio_vs_solve_ivp_numba_rhs']:.2f} (numba RHS)")
 
     result = {
@@ -336,6 +364,7 @@ def main():
                                "realisation generation included for railjax, numba and scan (for solve_ivp, "
                                "generated before the timing: negligible at its cost per crossing)"},
         "accuracy": rows,
+        "safety_maxima_relative_error": safety_error,
         "throughput": table,
         "solve_ivp_subset": ivp,
         "solve_ivp_plain_python": py,

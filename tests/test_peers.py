@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 import railjax
+from railjax.montecarlo import SAFETY_OUTPUTS
 
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
@@ -80,7 +81,7 @@ def scan_min_margins(coach, turnout, problem):
 @pytest.fixture(scope="module")
 def numba_min_margins(problem, realisations):
     numba_rk4, _ = _numba()
-    m, _, ok = numba_rk4.run(problem, realisations, common.DEFAULT_SUBSTEPS)
+    m, _, ok, _ = numba_rk4.run(problem, realisations, common.DEFAULT_SUBSTEPS)
     assert ok.all()
     return m
 
@@ -157,8 +158,22 @@ def test_numba_peer_agrees_with_railjax_in_the_profile_tier(coach, turnout, prof
     assert np.all(r.status == 0)
     sampled = r.margin_trace[0].min(axis=1)
     Tr = common.realisation_arrays(turnout, jax.random.key(KEY), np.asarray(REALISATIONS), generator)
-    m, _, ok = numba_rk4.run(profile_problem, Tr, common.DEFAULT_SUBSTEPS)
+    m, _, ok, _ = numba_rk4.run(profile_problem, Tr, common.DEFAULT_SUBSTEPS)
     assert ok.all()
     np.testing.assert_allclose(m, sampled, rtol=0, atol=PEER_TOLERANCE)
     # the gauge acts on the dynamics in this tier: the two realisations' minima differ
     assert np.abs(m[0] - m[1]).max() > 5 * PEER_TOLERANCE
+
+    # (d) the safety maxima (the peer's equal-work mode, benchmarks/monte_carlo.py), on the save
+    # grid's steps and on interpolated instants: the same margins, and the maxima of railjax's
+    # Monte Carlo within railjax default's own error on them (against rtol 1e-8 on 4
+    # realisations, session 12: 1.4 % Y/Q, 1.7 % SumY, 1.0 % the rms, 0.12 % / 0.05 % the loads;
+    # RK4 at 0.84 ms: 0.15 % at most)
+    railjax_safety = np.stack([r.safety_maxima[k][0] for k in SAFETY_OUTPUTS], axis=-1)
+    for kwargs in ({"substeps": common.DEFAULT_SUBSTEPS}, {"substeps": None, "n_steps": 1500}):
+        m_safety, _, ok, safety = numba_rk4.run(profile_problem, Tr, safety=True, **kwargs)
+        assert ok.all()
+        if "n_steps" not in kwargs:
+            np.testing.assert_array_equal(m_safety, m)
+        for c, rtol in enumerate((0.03, 0.03, 0.03, 0.005, 0.005)):
+            np.testing.assert_allclose(safety[:, c], railjax_safety[:, c], rtol=rtol, err_msg=SAFETY_OUTPUTS[c])

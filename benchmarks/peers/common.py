@@ -70,7 +70,8 @@ TR_GAUGE, TR_CCL, TR_CCR = 0, 1, 2
 Q_U, Q_UD, Q_PSI, Q_PSID, Q_ROLL, Q_ROLLRATE, Q_CLL, Q_CLR = 0, 1, 2, 3, 4, 5, 6, 7
 Q_VERT, Q_VERTRATE, Q_KL, Q_KR, Q_V = 8, 9, 10, 11, 12
 Q_TABLE = 13  # profile tier: the running table's fields at the wheelset (F_* order), then the roll and rise rates
-Q_NCOL = Q_TABLE + 12
+Q_FORCES = Q_TABLE + 12  # the safety quantities' contact forces: Y left, Y right (N), Q left, Q right (N)
+Q_NCOL = Q_FORCES + 4
 
 DEFAULT_SPEED = railjax.kmh_to_ms(300.0)
 DEFAULT_SUBSTEPS = 2

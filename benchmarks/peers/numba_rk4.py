@@ -41,6 +41,7 @@ import math
 
 import numba
 import numpy as np
+from railjax.safety import MEAN_WINDOW, RMS_WINDOW  # m: the sliding windows (2 m, 100 m)
 
 from .common import (
     E_C,
@@ -99,6 +100,7 @@ from .common import (
     P_YSTEP,
     Q_CLL,
     Q_CLR,
+    Q_FORCES,
     Q_KL,
     Q_KR,
     Q_NCOL,
@@ -569,7 +571,13 @@ def rhs(t, y, out, margin, P, I, E, Tc, Tr, G, S):
             fx_l, fy_l, mz_l = fx_l * sc_l, fy_l * sc_l, mz_l * sc_l
             fx_r, fy_r, mz_r = fx_r * sc_r, fy_r * sc_r, mz_r * sc_r
 
-        f_lat = (fy_l - n_l * math.tan(tilt_l) + fl_l) + (fy_r + n_r * math.tan(tilt_r) + fl_r)
+        wl_l = fy_l - n_l * math.tan(tilt_l) + fl_l  # lateral force of rail j on wheel j (`ContactState.wheel_lateral`)
+        wl_r = fy_r + n_r * math.tan(tilt_r) + fl_r
+        S[q, Q_FORCES] = wl_l
+        S[q, Q_FORCES + 1] = wl_r
+        S[q, Q_FORCES + 2] = n_l
+        S[q, Q_FORCES + 3] = n_r
+        f_lat = wl_l + wl_r
         m_yaw = (-b * fx_l + mz_l) + (b * fx_r + mz_r)
         f_vert = (n_l + n_r) - 2.0 * q0
         S[R_WR + bi, 1] += f_lat
@@ -648,10 +656,22 @@ def _work(N, nw):
     return np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(nw)
 
 
+@numba.njit(inline="always", **_JIT)
+def _record_forces(hist, k, S, I):
+    """The safety quantities' contact forces of the last `rhs` call (Y_l, Y_r, Q_l, Q_r per
+    wheelset, N) into hist[k] (W, 4)."""
+    r = 3 * I[I_NB]
+    for w in range(I[I_NW]):
+        for c in range(4):
+            hist[k, w, c] = S[r + w, Q_FORCES + c]
+
+
 @numba.njit(**_JIT)
-def rk4_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, substeps, min_margin, trace, keep_trace):
+def rk4_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, substeps, min_margin, trace, keep_trace, safety, with_safety):
     """One crossing: RK4 with `substeps` steps per save interval; per-wheelset minimum margin
-    over the saved instants into min_margin (W,), the margins into trace (n_save, W) if keep_trace."""
+    over the saved instants into min_margin (W,), the margins into trace (n_save, W) if
+    keep_trace; with_safety: the safety maxima of the saved instants' contact forces into
+    safety (5,) (`safety_maxima`)."""
     N = y0.shape[0]
     nw = I[I_NW]
     y = y0.copy()
@@ -660,6 +680,7 @@ def rk4_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, substeps, min_margin,
     W = _work(N, nw)
     dummy = W[4]
     S = scratch(I)
+    hist = np.empty((n_save if with_safety else 1, nw, 4))
     min_margin[:] = np.inf
     for k in range(n_save - 1):
         t0 = duration * k / (n_save - 1)
@@ -673,6 +694,8 @@ def rk4_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, substeps, min_margin,
                     min_margin[w] = min(min_margin[w], m[w])
                     if keep_trace:
                         trace[k, w] = m[w]
+                if with_safety:
+                    _record_forces(hist, k, S, I)
             else:
                 rhs(t, y, k1, dummy, P, I, E, Tc, Tr, G, S)
             _rk4_step(t, h, y, k1, W, y, P, I, E, Tc, Tr, G, S)
@@ -682,6 +705,9 @@ def rk4_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, substeps, min_margin,
         min_margin[w] = min(min_margin[w], m[w])
         if keep_trace:
             trace[n_save - 1, w] = m[w]
+    if with_safety:
+        _record_forces(hist, n_save - 1, S, I)
+        safety_maxima(_positions(P, I, duration, n_save), hist, P[P_Q0], safety)
     return _finite(y)
 
 
@@ -694,12 +720,18 @@ def _finite(y):
 
 
 @numba.njit(**_JIT)
-def rk4_dense_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, n_steps, min_margin, trace, keep_trace):
+def rk4_dense_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, n_steps, min_margin, trace, keep_trace, safety,
+                       with_safety):
     """One crossing by RK4 in `n_steps` equal steps, any number (not tied to the save grid): the
     margins at the n_save saved instants from the state's cubic Hermite interpolant between the
     step points (q and dq/dt at both ends; fourth order, as RK4 itself), by `margins_only`; at a
     saved instant that is a step point, the step's own margins. Per-wheelset minimum into
-    min_margin (W,), the margins into trace (n_save, W) if keep_trace."""
+    min_margin (W,), the margins into trace (n_save, W) if keep_trace.
+
+    with_safety: as railjax's Monte Carlo, the contact forces at every saved instant from the
+    whole right-hand side at the whole state's cubic Hermite interpolant (the velocities'
+    interpolant takes the accelerations at both ends; the positions' is the one above, so the
+    margins are the same), and their safety maxima into safety (5,) (`safety_maxima`)."""
     N = y0.shape[0]
     n = N // 2
     nw = I[I_NW]
@@ -707,11 +739,13 @@ def rk4_dense_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, n_steps, min_ma
     k1 = np.empty(N)
     y_new = np.empty(N)
     f_new = np.empty(N)
+    f_save = np.empty(N)
     m = np.empty(nw)
     m_new = np.empty(nw)
     W = _work(N, nw)
     tmp, dummy = W[3], W[4]  # the stage state's array doubles as the interpolated state
     S = scratch(I)
+    hist = np.empty((n_save if with_safety else 1, nw, 4))
     min_margin[:] = np.inf
     rhs(0.0, y, k1, m, P, I, E, Tc, Tr, G, S)
     k = 0  # next saved instant
@@ -724,18 +758,23 @@ def rk4_dense_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, n_steps, min_ma
         while k < n_save and duration * k / (n_save - 1) <= t1 * (1.0 + 1e-14):
             tk = duration * k / (n_save - 1)
             theta = (tk - t) / h
-            if abs(tk - t) <= 1e-14 * duration:
+            a = 1.0 - theta
+            h00 = a * a * (1.0 + 2.0 * theta)
+            h10 = theta * a * a
+            h01 = theta * theta * (3.0 - 2.0 * theta)
+            h11 = -theta * theta * a
+            if with_safety:  # the whole state (k1[i] = y[n + i] for i < n: the positions' interpolant as below)
+                for i in range(N):
+                    tmp[i] = h00 * y[i] + h10 * h * k1[i] + h01 * y_new[i] + h11 * h * f_new[i]
+                rhs(tk, tmp, f_save, dummy, P, I, E, Tc, Tr, G, S)
+                _record_forces(hist, k, S, I)
+            elif abs(tk - t) <= 1e-14 * duration:
                 for w in range(nw):
                     dummy[w] = m[w]
             elif abs(tk - t1) <= 1e-14 * duration:
                 for w in range(nw):
                     dummy[w] = m_new[w]
             else:
-                a = 1.0 - theta
-                h00 = a * a * (1.0 + 2.0 * theta)
-                h10 = theta * a * a
-                h01 = theta * theta * (3.0 - 2.0 * theta)
-                h11 = -theta * theta * a
                 for i in range(n):
                     tmp[i] = h00 * y[i] + h10 * h * y[n + i] + h01 * y_new[i] + h11 * h * y_new[n + i]
                 margins_only(tk, tmp, dummy, P, I, Tc, Tr, G, S)
@@ -749,28 +788,130 @@ def rk4_dense_crossing(P, I, E, Tc, Tr, G, y0, duration, n_save, n_steps, min_ma
             k1[i] = f_new[i]
         for w in range(nw):
             m[w] = m_new[w]
+    if with_safety:
+        safety_maxima(_positions(P, I, duration, n_save), hist, P[P_Q0], safety)
     return k == n_save and _finite(y)
 
 
 @numba.njit(parallel=True, **_JIT)
-def rk4_batch(P, I, E, Tc, Tr, G, y0, duration, n_save, steps, dense, min_margin, trace, keep_trace, ok):
+def rk4_batch(P, I, E, Tc, Tr, G, y0, duration, n_save, steps, dense, min_margin, trace, keep_trace, ok, safety,
+              with_safety):
     """Every realisation Tr[r] (prange: one realisation per thread at a time): `rk4_crossing` with
     `steps` substeps per save interval, or with dense, `rk4_dense_crossing` with `steps` steps."""
     for r in numba.prange(Tr.shape[0]):
         tr = trace[r] if keep_trace else trace[0]
+        sf = safety[r] if with_safety else safety[0]
         if dense:
-            ok[r] = rk4_dense_crossing(P, I, E, Tc, Tr[r], G, y0, duration, n_save, steps, min_margin[r], tr, keep_trace)
+            ok[r] = rk4_dense_crossing(P, I, E, Tc, Tr[r], G, y0, duration, n_save, steps, min_margin[r], tr, keep_trace,
+                                       sf, with_safety)
         else:
-            ok[r] = rk4_crossing(P, I, E, Tc, Tr[r], G, y0, duration, n_save, steps, min_margin[r], tr, keep_trace)
+            ok[r] = rk4_crossing(P, I, E, Tc, Tr[r], G, y0, duration, n_save, steps, min_margin[r], tr, keep_trace, sf,
+                                 with_safety)
+
+
+# ----------------------------------------------------------------------------- safety maxima
+@numba.njit(**_JIT)
+def _positions(P, I, duration, n_save):
+    """Each wheelset's track position x (n_save, W) at the saved instants, m."""
+    nw = I[I_NW]
+    x = np.empty((n_save, nw))
+    for k in range(n_save):
+        t = duration * k / (n_save - 1)
+        pos = P[P_X0] + P[P_SPEED] * t - 0.5 * P[P_DECEL] * t * t
+        for w in range(nw):
+            x[k, w] = pos + P[P_NSCALAR + w]
+    return x
+
+
+@numba.njit(inline="always", **_JIT)
+def _interp(xq, x, R, j):
+    """Linear interpolation of R (on ascending x) at xq, clamped to the ends (as `jnp.interp`),
+    searching upwards from index j (queries come in ascending order): (value, index)."""
+    last = x.shape[0] - 1
+    if xq <= x[0]:
+        return R[0], 0
+    if xq >= x[last]:
+        return R[last], j
+    while x[j + 1] < xq:
+        j += 1
+    return R[j] + (xq - x[j]) / (x[j + 1] - x[j]) * (R[j + 1] - R[j]), j
+
+
+@numba.njit(**_JIT)
+def _sliding_mean(x, f, window, R, mean, valid):
+    """`railjax.safety.sliding_mean`: the mean of f over [x - L/2, x + L/2] at every point
+    (trapezoidal running integral R), and which windows lie wholly inside the record (all of
+    them, with the whole record's mean, where none does)."""
+    T = x.shape[0]
+    R[0] = 0.0
+    for k in range(1, T):
+        R[k] = R[k - 1] + 0.5 * (f[k] + f[k - 1]) * (x[k] - x[k - 1])
+    jl, jh, any_valid = 0, 0, False
+    for k in range(T):
+        lo, hi = x[k] - 0.5 * window, x[k] + 0.5 * window
+        a, jl = _interp(lo, x, R, jl)
+        b, jh = _interp(hi, x, R, jh)
+        mean[k] = (b - a) / window
+        valid[k] = (lo >= x[0]) and (hi <= x[T - 1])
+        any_valid = any_valid or valid[k]
+    if not any_valid:
+        whole = R[T - 1] / max(x[T - 1] - x[0], 1e-12)
+        for k in range(T):
+            mean[k] = whole
+            valid[k] = True
+
+
+@numba.njit(**_JIT)
+def safety_maxima(x, hist, q0, out):
+    """railjax's Monte-Carlo safety maxima (`railjax.montecarlo.SAFETY_OUTPUTS`, the computation
+    of `railjax.safety.assess_contact_history`) of one crossing from the wheelsets' positions x
+    (T, W) m and the contact forces hist (T, W, 4): Y_l, Y_r, Q_l, Q_r (N). Into out (5,): the
+    largest 2 m mean of the flange-climbing Y/Q of any wheel, of |Y_l + Y_r| of any wheelset,
+    the 100 m rms of Y_l + Y_r about its 100 m mean, the wheel unloading (Q0 - Q) / Q0 and Q / Q0."""
+    T, nw = hist.shape[0], hist.shape[1]
+    R, f, f2 = np.empty(T), np.empty(T), np.empty(T)
+    m1, m2 = np.empty(T), np.empty(T)
+    v1, v2 = np.empty(T, np.bool_), np.empty(T, np.bool_)
+    for c in range(5):
+        out[c] = -np.inf
+    for w in range(nw):
+        xw = x[:, w]
+        for side in range(2):  # Y/Q: -s_j Y_j / max(Q_j, 1e-3 Q0), s = (+1, -1)
+            sign = -1.0 if side == 0 else 1.0
+            for k in range(T):
+                f[k] = sign * hist[k, w, side] / max(hist[k, w, 2 + side], 1e-3 * q0)
+            _sliding_mean(xw, f, MEAN_WINDOW, R, m1, v1)
+            for k in range(T):
+                if v1[k]:
+                    out[0] = max(out[0], m1[k])
+        for k in range(T):
+            f[k] = hist[k, w, 0] + hist[k, w, 1]
+            f2[k] = f[k] * f[k]
+        _sliding_mean(xw, f, MEAN_WINDOW, R, m1, v1)
+        for k in range(T):
+            if v1[k]:
+                out[1] = max(out[1], abs(m1[k]))
+        _sliding_mean(xw, f, RMS_WINDOW, R, m1, v1)
+        _sliding_mean(xw, f2, RMS_WINDOW, R, m2, v2)
+        for k in range(T):
+            if v1[k]:
+                out[2] = max(out[2], math.sqrt(max(m2[k] - m1[k] * m1[k], 0.0) + 1e-30))
+        for k in range(T):
+            for side in range(2):
+                load = hist[k, w, 2 + side]
+                out[3] = max(out[3], (q0 - load) / q0)
+                out[4] = max(out[4], load / q0)
 
 
 def run(problem: Problem, Tr: np.ndarray, substeps: int, *, n_save: int = 1001, keep_trace: bool = False,
-        n_steps: int | None = None):
+        n_steps: int | None = None, safety: bool = False):
     """Integrate every realisation of Tr (n, 3, n_samples) with RK4 of step duration / ((n_save - 1) substeps),
     or, with n_steps, of step duration / n_steps and the margins at the saved instants interpolated
-    (`rk4_dense_crossing`; substeps is then ignored).
+    (`rk4_dense_crossing`; substeps is then ignored). safety: also the safety maxima of the
+    contact forces at the saved instants, as railjax's Monte Carlo returns them.
 
-    Returns (min_margin (n, W), trace (n, n_save, W) or None, ok (n,) bool).
+    Returns (min_margin (n, W), trace (n, n_save, W) or None, ok (n,) bool, safety maxima (n, 5)
+    in `railjax.montecarlo.SAFETY_OUTPUTS` order or None).
     """
     Tr = np.ascontiguousarray(Tr, dtype=float)
     nr = Tr.shape[0]
@@ -778,10 +919,11 @@ def run(problem: Problem, Tr: np.ndarray, substeps: int, *, n_save: int = 1001, 
     min_margin = np.empty((nr, W))
     trace = np.empty((nr if keep_trace else 1, n_save, W))
     ok = np.empty(nr, dtype=np.bool_)
+    maxima = np.empty((nr if safety else 1, 5))
     dense = n_steps is not None
     rk4_batch(problem.P, problem.I, problem.E, problem.Tc, Tr, problem.G, problem.y0, problem.duration, n_save,
-              int(n_steps if dense else substeps), dense, min_margin, trace, keep_trace, ok)
-    return min_margin, (trace if keep_trace else None), ok
+              int(n_steps if dense else substeps), dense, min_margin, trace, keep_trace, ok, maxima, bool(safety))
+    return min_margin, (trace if keep_trace else None), ok, (maxima if safety else None)
 
 
 def step_size(problem: Problem, substeps: int, n_save: int = 1001) -> float:
