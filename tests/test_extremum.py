@@ -95,6 +95,44 @@ def test_crossing_minimum_margin_equals_a_fine_grid_refinement(turnout):
     assert np.max(sampled - reference) > 5 * np.max(np.abs(r.min_margin[0] - reference))
 
 
+@pytest.mark.slow
+def test_coach_minimum_margin_resolves_the_check_rail_flares(coach, turnout):
+    # the coach on the profile tier at 300 km/h, 16 gauge realisations: the refined minimum
+    # against the Hermite minimum on 16001 saved instants (8.7 mm of travel apart) of a separate
+    # solve with the same settings. The check clearances change by millimetres within one
+    # solver step where the check rails flare (their data are C1 cubics between 0.1 m knots):
+    # with 4 refinement points per step the Monte Carlo missed such a dip by 19.5 um here
+    # (realisation 13; 128 realisations: 19 um profile, 40 um conical), with REFINE_SUBSTEPS = 8
+    # it agrees with 32 points per step to 0.25 um (session 12)
+    import diffrax
+    from railjax.montecarlo import MC_SOLVER_OPTIONS
+    from railjax.simulate import default_duration, initial_state, solve
+    from railjax.track import CALIBRATED_GAUGE_STD_PROFILE, IndependentNormalGauge
+    from railjax.vehicle import VehicleDynamics
+    from railjax.vehicle._dynamics import resolve_profile
+
+    key, speed, n = jax.random.key(0), railjax.kmh_to_ms(300.0), 16
+    generator = IndependentNormalGauge(std=CALIBRATED_GAUGE_STD_PROFILE)
+    r = railjax.monte_carlo(coach, turnout, [speed], n, key, progress=False, generator=generator, contact="profile",
+                            keep_traces=False)
+    assert np.all(r.status == 0)
+    duration = default_duration(coach, turnout, speed)
+    profile = resolve_profile("profile", None, turnout)
+
+    @jax.jit
+    @jax.vmap
+    def fine(k):
+        d = VehicleDynamics.build(coach, generator.realisation(turnout, key, k), speed, contact="profile", profile=profile)
+        sides = lambda t, y, args: jax.jvp(d.side_margins, (t, y[:d.n_dof]), (jnp.ones_like(t), y[d.n_dof:]))  # noqa: E731
+        sol = solve(d, initial_state(d), duration, 16001, MC_SOLVER_OPTIONS, diffrax.RecursiveCheckpointAdjoint(), save_fn=sides)
+        return jax.vmap(lambda v, m: hermite_minimum(sol.ts, v, m), in_axes=(1, 1))(*sol.ys)  # (W, 4)
+
+    reference = np.asarray(fine(jnp.arange(n))).min(axis=-1)  # (n, W)
+    # 3 um: the two compiled programs differ in roundoff, which the step control carries on (up
+    # to 1.9 um here, realisation 15); 4 points per step: 19.5 um (realisation 13) and 5.8 um (15)
+    np.testing.assert_allclose(r.min_margin_per_wheelset[0], reference, rtol=0, atol=3e-6)
+
+
 @pytest.mark.parametrize("contact", ["conical", "profile"])
 def test_side_margin_rates_equal_forward_mode_derivative(turnout, contact):
     """`side_margins_and_rates` (the Monte Carlo's refinement signal: the rates from the track's

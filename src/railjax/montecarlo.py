@@ -97,9 +97,16 @@ def _crossing_margins(vehicle, track, speed, duration, n_save, options, creep_la
     return margin, u, status_code(sol.result, finite), sol.stats["num_accepted_steps"], min_sides, safety_maxima
 
 
-REFINE_SUBSTEPS = 4
+REFINE_SUBSTEPS = 8
 """Points of each solver step's dense output through which the Monte Carlo's minimum margin is
-refined (`railjax._extremum.RefinedMinimum`)."""
+refined (`railjax._extremum.RefinedMinimum`). The margins follow the track data, C1 cubics
+between knots 0.1 m apart, which change by millimetres within one solver step where the check
+rails flare (the check clearance does not act on the dynamics there, so the solver does not
+shorten its steps): the points must resolve the knots. Measured against 32 points per step
+(128 realisations of the coach at 300 km/h, session 12): 4 points missed such dips by up to
+19 um (profile tier) / 40 um (conical; 5.9 um where the minimum is positive), biasing minima
+upwards; 6 points 0.16 / 0.42 um, 8 points 0.12 / 0.25 um, at about 8 % more time per crossing
+than 4 (tests/test_extremum.py, the coach against a 16001-instant refinement)."""
 
 
 SAFETY_STRIDE = 4
@@ -136,10 +143,10 @@ turnout): the traces are kept at every `stride`-th of them (about `trace_points`
 forces at every `SAFETY_STRIDE`-th. The minimum margin does not use it: it is refined along the
 solver's steps (`REFINE_SUBSTEPS`). History (issue 10): the smallest of 1001 saved margins was
 up to 0.16 mm off and flipped 2 of 64 realisations of the coach at 350 km/h; refining between
-4001 saved instants fixed that; refining along the steps needs no fine save grid, costs about
-the same (this release is 1.08x faster per crossing, benchmarks/kernel_regression.py) and agrees
-with the Hermite minimum on 16001 instants to 0.6 um (8 realisations, 350 km/h), below the
-solver's own error."""
+4001 saved instants fixed that; refining along the steps needs no fine save grid and costs about
+the same (1.08x faster per crossing with 4 points per step, benchmarks/kernel_regression.py);
+with 8 points per step (`REFINE_SUBSTEPS`) it agrees with the Hermite minimum on 16001 instants
+to within the solver's own error."""
 
 KERNEL_OUTPUTS = ("min", "min_ws", "min_running", "min_check", "status", "steps", *SAFETY_OUTPUTS, "margin", "y")
 """Per-realisation outputs of a chunk: minimum margin (), per wheelset (W,), to the running
