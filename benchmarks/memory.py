@@ -1,10 +1,11 @@
 """Peak memory of the Monte Carlo against the number of realisations n (chunked: must stay flat).
 
 Usage: python benchmarks/memory.py [--quick] [--ns 256 1024 4096] [--batch 256] [--speed-kmh 300]
-       [--rtol R] [--keep-traces] [--json OUT.json]
+       [--rtol R] [--keep-traces] [--contact profile|conical] [--json OUT.json]
 
 Each n runs `railjax.monte_carlo(vehicle, turnout, [V], n, key, batch_size=batch,
-keep_traces=False, progress=False)` in a fresh subprocess and reports its peak resident memory
+keep_traces=False, progress=False, contact=...)` (default: the profile tier at its calibrated
+gauge std) in a fresh subprocess and reports its peak resident memory
 (ru_maxrss: compilation included), the resident memory before the run, and the wall time.
 With chunking the kernel's memory is set by the batch size; only the per-realisation results
 (a few floats each; 2 x 201 x 4 traces with --keep-traces) grow with n.
@@ -23,17 +24,19 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _bench import machine, print_table, run_child, write_json  # noqa: E402
 
 
-def child(n: int, batch: int, speed_kmh: float, rtol: float | None, keep_traces: bool) -> dict:
+def child(n: int, batch: int, speed_kmh: float, rtol: float | None, keep_traces: bool, contact: str) -> dict:
     import jax
 
     import railjax
 
     vehicle, turnout = railjax.Vehicle.default(), railjax.Turnout.default()
     options = None if rtol is None else railjax.SolverOptions(rtol=rtol, atol=rtol * 1e-3)
+    std = railjax.track.CALIBRATED_GAUGE_STD_PROFILE if contact == "profile" else railjax.track.CALIBRATED_GAUGE_STD
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     t0 = time.perf_counter()
     res = railjax.monte_carlo(vehicle, turnout, [railjax.kmh_to_ms(speed_kmh)], n, jax.random.key(0), batch_size=batch,
-                              keep_traces=keep_traces, progress=False, options=options)
+                              keep_traces=keep_traces, progress=False, options=options, contact=contact,
+                              generator=railjax.IndependentNormalGauge(std=std))
     wall = time.perf_counter() - t0
     return dict(n=n, batch=batch, wall_s=wall, per_crossing_ms=1e3 * wall / n, p_stable=float(res.p_stable[0]),
                 failures=int(res.failures[0]), rss_before_mb=rss0 / 1024.0,
@@ -48,18 +51,22 @@ def main():
     p.add_argument("--speed-kmh", type=float, default=300.0)
     p.add_argument("--rtol", type=float, default=None, help="solver rtol (atol = rtol/1000); default: MC_SOLVER_OPTIONS")
     p.add_argument("--keep-traces", action="store_true")
+    p.add_argument("--contact", choices=("profile", "conical"), default="profile",
+                   help="contact tier (default: profile, at its calibrated gauge std: what `railjax sts` runs)")
     p.add_argument("--json", default=None)
     p.add_argument("--child", type=int, default=None, help=argparse.SUPPRESS)
     args = p.parse_args()
     ns = args.ns or ([64, 256, 512] if args.quick else [256, 1024, 4096])
     batch = args.batch or (64 if args.quick else 256)
     if args.child is not None:
-        print("RESULT " + json.dumps(child(args.child, batch, args.speed_kmh, args.rtol, args.keep_traces)))
+        print("RESULT " + json.dumps(child(args.child, batch, args.speed_kmh, args.rtol, args.keep_traces, args.contact)))
         return
-    print(f"peak memory of monte_carlo against n: batch {batch}, {args.speed_kmh:g} km/h, keep_traces={args.keep_traces}")
+    print(f"peak memory of monte_carlo against n: batch {batch}, {args.speed_kmh:g} km/h, {args.contact} tier, "
+          f"keep_traces={args.keep_traces}")
     rows = []
     for n in ns:
-        cmd = [sys.executable, os.path.abspath(__file__), "--child", str(n), "--batch", str(batch), "--speed-kmh", str(args.speed_kmh)]
+        cmd = [sys.executable, os.path.abspath(__file__), "--child", str(n), "--batch", str(batch), "--speed-kmh", str(args.speed_kmh),
+               "--contact", args.contact]
         cmd += (["--rtol", str(args.rtol)] if args.rtol else []) + (["--keep-traces"] if args.keep_traces else [])
         res = run_child(cmd, f"n = {n}")
         if res is None:
@@ -72,7 +79,7 @@ def main():
         print(f"peak RSS growth from n = {rows[0]['n']} to n = {rows[-1]['n']}: {growth:+.0f} MB "
               f"({growth / rows[0]['peak_rss_mb'] * 100:+.1f} %)")
     write_json(args.json, dict(machine=machine(), batch=batch, speed_kmh=args.speed_kmh, rtol=args.rtol,
-                               keep_traces=args.keep_traces, rows=rows))
+                               keep_traces=args.keep_traces, contact=args.contact, rows=rows))
 
 
 if __name__ == "__main__":
