@@ -32,7 +32,10 @@ JAX evaluates them, so the right-hand side agrees with railjax's to rounding
 realisations (all cores), and records the Monte-Carlo quantity: the minimum flange margin per
 wheelset over the saved instants t_k = duration k / (n_save - 1) (railjax's `monte_carlo` grid),
 each save interval divided into `substeps` RK4 steps (so the saved instants are step points and
-no interpolation is needed); optionally the margin trace.
+no interpolation is needed), or in any number of steps with the saved instants interpolated;
+optionally the margin trace, and with safety=True (equal work to railjax's Monte Carlo) the
+safety maxima of the contact forces at the saved instants (`safety_maxima`, a port of
+`railjax.safety.assess_contact_history`'s sliding means).
 """
 
 from __future__ import annotations
