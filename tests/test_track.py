@@ -145,3 +145,20 @@ def test_rail_inclination_round_trips_through_csv_and_is_validated(tmp_path):
     assert Track.straight(20.0).inclination is None and Track.from_csv(tmp_path / "inclined.csv").at(15.0).inclination == 0.0
     with pytest.raises(ValueError, match="'inclination' has a value 0.2; a rail inclination is a slope in 0..0.1"):
         Track.straight(20.0, inclination=0.2)
+
+
+@pytest.mark.parametrize("inclined", [False, True], ids=["no inclination field", "inclination field"])
+def test_limits_at_equals_the_full_lookup_on_its_fields(turnout, inclined):
+    # `limits_at` (the refinement's lookup) must be `at` restricted to the lateral limits: the same
+    # values and slopes, including the inclination's, at points between and on the 0.1 m knots
+    track = turnout
+    if inclined:
+        incl = np.where(np.asarray(turnout.x) < 40.0, 1 / 40, 0.0)  # vertical rails from 40 m on
+        track = eqx.tree_at(lambda t: t.inclination, turnout, jnp.asarray(incl), is_leaf=lambda v: v is None)
+    x = jnp.asarray(np.random.default_rng(3).uniform(float(track.x[0]), float(track.x[-1]), 64))
+    full, lim = track.at(x), track.limits_at(x)
+    fields = ["gauge", "gauge_slope", "alignment", "alignment_slope", "check_clearance", "check_clearance_slope"]
+    fields += ["inclination", "inclination_slope"] if inclined else []
+    for name in fields:
+        np.testing.assert_array_equal(np.asarray(getattr(lim, name)), np.asarray(getattr(full, name)), err_msg=name)
+    assert (lim.inclination is None) == (not inclined)

@@ -188,6 +188,25 @@ class Track(eqx.Module):
             inclination_slope=None if self.inclination is None else df[..., 7],
         )
 
+    def limits_at(self, x) -> TrackPoint:
+        """The quantities that bound a wheelset's lateral travel at positions x (m), as `at`
+        computes them: gauge, alignment, check clearances, inclination, and their slopes along
+        x; the vertical and support fields are None (the Monte Carlo's refinement signal,
+        `VehicleDynamics.side_margins_and_rates`, evaluated at every point of its refinement:
+        it reads none of them)."""
+        st = stencil(self.n_samples, self.x_start, self.dx, x)
+        columns = [self.gauge, self.check_clearance_left, self.check_clearance_right]
+        if self.inclination is not None:
+            columns.append(self.inclination)
+        f, df, _ = cubic_at(jnp.stack(columns, axis=-1), st)
+        y, dy = (a[..., 0] for a in quintic_at(self.alignment[:, None], st)[:2])
+        return TrackPoint(
+            gauge=f[..., 0], gauge_slope=df[..., 0], alignment=y, alignment_slope=dy, alignment_curvature=None,
+            vertical=None, vertical_rate=None, cross_level=None, cross_level_rate=None, stiffness=None,
+            check_clearance=f[..., 1:3], inclination=None if self.inclination is None else f[..., 3],
+            check_clearance_slope=df[..., 1:3], inclination_slope=None if self.inclination is None else df[..., 3],
+        )
+
     @property
     def reference_stiffness(self) -> Float[Array, "2"]:
         """Left/right stiffness at the start of the data (approach), N/m."""

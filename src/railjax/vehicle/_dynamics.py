@@ -203,13 +203,14 @@ class VehicleDynamics(eqx.Module):
 
         (y_c the alignment, c a check-rail clearance; the right-hand margins with +u). The same
         as the forward-mode derivative of `side_margins` along (1, dq/dt) (checked in
-        tests/test_extremum.py), without pushing tangents through the whole track lookup: the
-        Monte Carlo's refined minimum evaluates this four times per solver step."""
+        tests/test_extremum.py), without pushing tangents through the whole track lookup, and
+        from `Track.limits_at`, which interpolates only the fields that bound the lateral travel:
+        the Monte Carlo's refined minimum evaluates this at `REFINE_SUBSTEPS` points per solver step."""
         n = self.layout.n_dof
         ws = self.layout.wheelsets
         lateral = self._wheelset_lateral_dofs()
         V = self.speed_at(t)
-        tp = self.track.at(self.position_at(t) + self.body_x_offsets()[ws])
+        tp = self.track.limits_at(self.position_at(t) + self.body_x_offsets()[ws])
         u = y[lateral] - tp.alignment
         ud = y[n + lateral] - V * tp.alignment_slope
         incl = self._inclination(tp) if self.contact == "profile" else None
