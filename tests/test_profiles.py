@@ -445,9 +445,16 @@ def test_cli_conicity_writes_json_and_figure(tmp_path):
     doc = json.loads((out / "conicity.json").read_text())
     assert [r["gauge_mm"] for r in doc["results"]] == [1432.0, 1435.0, 1440.0]
     for r in doc["results"]:
-        assert set(r) == {"gauge_mm", "equivalent_conicity", "two_point_contact_y_mm"}
+        assert set(r) == {"gauge_mm", "equivalent_conicity", "two_point_contact_y_mm", "two_point_contact_y_mm_by_side"}
         assert set(r["equivalent_conicity"]) == {"3", "4"}
-        assert set(r["two_point_contact_y_mm"]) == {"left", "right"}
+        sides = r["two_point_contact_y_mm_by_side"]
+        assert set(sides) == {"left", "right"}
+        assert isinstance(r["two_point_contact_y_mm"], float)
+        assert r["two_point_contact_y_mm"] == min(sides.values())
+        assert sides["left"] == pytest.approx(sides["right"], abs=1e-6)  # S1002 on 60E1: a symmetric pair
+    # narrower gauge, the flange nearer (the wheel's flange root reaches the rail sooner)
+    onsets = [r["two_point_contact_y_mm"] for r in doc["results"]]
+    assert onsets[0] < onsets[1] < onsets[2]
     assert 0.15 < doc["results"][1]["equivalent_conicity"]["3"] < 0.2
     assert doc["settings"]["inclination"] == "1:40" and "railjax_version" in doc["provenance"]
     assert (out / "conicity.png").stat().st_size > 1000

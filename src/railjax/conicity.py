@@ -5,9 +5,11 @@ mm at this edge (profiles from CSV, gauges, amplitudes, the JSON), SI inside. Wr
 
 conicity.json:
   * results: a list, one entry per gauge, with `gauge_mm`, `equivalent_conicity` (a mapping from
-    the amplitude in mm as a string, e.g. "3", to lambda_eq) and `two_point_contact_y_mm`
-    (`left`: the wheelset displacement towards the left rail at which the flange contact
-    begins, `right`: the same towards the right rail, as a positive magnitude);
+    the amplitude in mm as a string, e.g. "3", to lambda_eq), `two_point_contact_y_mm` (the
+    smallest |y|, mm, at which the contact jumps onto a flange: the smaller of the two sides) and
+    `two_point_contact_y_mm_by_side` (`left`: the wheelset displacement towards the left rail at
+    which the flange contact begins, `right`: the same towards the right rail, as a positive
+    magnitude; they differ for asymmetric, e.g. worn, profile pairs);
   * settings: the profiles, inclination, amplitudes, dimensions and the convention;
   * provenance: railjax version, time, method and sources.
 """
@@ -99,7 +101,8 @@ def run_conicity(args) -> int:
         results.append({
             "gauge_mm": float(args.gauge_mm[k]),
             "equivalent_conicity": lam,
-            "two_point_contact_y_mm": {"left": float(onset[k, 0] * 1000.0), "right": float(onset[k, 1] * 1000.0)},
+            "two_point_contact_y_mm": float(min(onset[k, 0], onset[k, 1]) * 1000.0),
+            "two_point_contact_y_mm_by_side": {"left": float(onset[k, 0] * 1000.0), "right": float(onset[k, 1] * 1000.0)},
         })
     wall = time.perf_counter() - t0
     settings = {
@@ -125,7 +128,7 @@ def run_conicity(args) -> int:
     for r in results:
         lam = ", ".join(f"{a} mm: {v:.4f}" if v is not None else f"{a} mm: n/a" for a, v in r["equivalent_conicity"].items())
         print(f"gauge {r['gauge_mm']:.1f} mm: equivalent conicity {lam}; flange contact at "
-              f"y = {r['two_point_contact_y_mm']['left']:.2f} mm")
+              f"|y| = {r['two_point_contact_y_mm']:.2f} mm")
     print(f"wrote {args.out / 'conicity.json'} and {args.out / 'conicity.png'}")
     return 0
 
