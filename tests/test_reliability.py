@@ -631,3 +631,45 @@ def test_item11_16_tune_and_critical_speed_say_what_they_write(tmp_path, monkeyp
     assert "bisection trial at 576.0 km/h, hunting amplitude 3.00 mm" in printed.err and "m/s" not in printed.out
     assert cli.main(["critical-speed", "--method", "bisection", "--quiet", "--out", str(out)]) == 0
     assert capsys.readouterr().err == ""  # --quiet: no status lines
+
+
+def test_critical_speed_profile_tier_names_its_tier_and_plots_its_own_root_locus(tmp_path, monkeypatch, capsys):
+    """`critical-speed --contact profile`: the root locus is the profile tier's (the profile table
+    reaches `root_locus`; a review found the conical tier's plotted), and the JSON names the tier
+    and carries no conicity or derivative with respect to it (the profiles give the geometry)."""
+    import types
+
+    import jax.numpy as jnp
+
+    import railjax.stability as stability
+    from railjax.contact import ProfileGeometry
+
+    seen = {}
+
+    def fake_linear(vehicle, *, speed_range, contact="conical"):
+        seen.setdefault("contact", contact)
+        return types.SimpleNamespace(found=jnp.asarray(True), speed=80.0 + 1e-8 * vehicle.primary_ky,
+                                     frequency=jnp.asarray(2.0), message="linear critical speed 80.0 m/s")
+
+    def fake_locus(vehicle, speeds, profile=None):
+        seen["profile"] = profile
+        return np.full((len(speeds), 4), -1.0 + 10.0j)
+
+    monkeypatch.setattr(stability, "linear_critical_speed", fake_linear)
+    monkeypatch.setattr(stability, "root_locus", fake_locus)
+    out = tmp_path / "p"
+    assert cli.main(["critical-speed", "--contact", "profile", "--layout", "wheelset", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert seen["contact"] == "profile" and isinstance(seen["profile"], ProfileGeometry)
+    doc = no_json_constants((out / "critical_speed.json").read_text())
+    rec = doc["results"][0]
+    assert doc["contact"] == "profile" and doc["profile"]["rail"] == "60E1" and doc["profile"]["gauge_mm"] == 1435.0
+    assert rec["conicity"] is None and "conicity" not in rec["dV_dtheta"] and "primary_ky" in rec["dV_dtheta"]
+    assert (out / "root_locus_profile.png").exists() and not list(out.glob("root_locus_conicity_*.png"))
+    assert "profile tier: linear critical speed 288.0 km/h" in printed and "conicity" not in printed
+    # the conical tier keeps its conicity sweep and names its tier too
+    out = tmp_path / "c"
+    assert cli.main(["critical-speed", "--conicity", "0.2", "--layout", "wheelset", "--out", str(out)]) == 0
+    doc = no_json_constants((out / "critical_speed.json").read_text())
+    assert doc["contact"] == "conical" and seen["profile"] is None and doc["results"][0]["conicity"] == 0.2
+    assert "conicity" in doc["results"][0]["dV_dtheta"] and (out / "root_locus_conicity_0.2.png").exists()

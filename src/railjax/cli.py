@@ -171,7 +171,8 @@ def _parser() -> argparse.ArgumentParser:
             "Critical (hunting) speed of the vehicle on ideal tangent track: 'linear' from the eigenvalues of "
             "the linearised model (with dV/dtheta for the suspension parameters and the conicity), or the "
             "nonlinear critical speed with flange contact and saturated creep by the 'ramp' or 'bisection' "
-            "method. Writes critical_speed.json (and root_locus_conicity_*.png for 'linear') to --out."
+            "method. Writes critical_speed.json (and, for 'linear', root_locus_conicity_*.png, or root_locus_profile.png "
+            "with --contact profile) to --out."
         ),
     )
     c.add_argument("--method", choices=("linear", "ramp", "bisection"), default="linear", help="method")
@@ -307,6 +308,7 @@ def cmd_critical_speed(args) -> int:
     from ._checkpoint import atomic_write_text, strict_json
     from ._units import kmh_to_ms, ms_to_kmh
     from .stability import linear_critical_speed, nonlinear_critical_speed, root_locus
+    from .vehicle._dynamics import resolve_profile
 
     base = Vehicle.default(args.layout)
     if args.contact == "profile" and args.conicity:
@@ -322,39 +324,49 @@ def cmd_critical_speed(args) -> int:
         raise CliError(f"--speed-range-kmh {lo_kmh:g} {hi_kmh:g} is not allowed; it must be LOW HIGH with 0 < LOW < HIGH km/h.")
     check_out(args.out)
     rng = (float(kmh_to_ms(lo_kmh)), float(kmh_to_ms(hi_kmh)))
+    profile = resolve_profile(args.contact)
+    # the profile tier's contact geometry comes from the profiles: the conicity is not a parameter there
+    params = SENSITIVITY_PARAMS if profile is None else tuple(n for n in SENSITIVITY_PARAMS if n != "conicity")
     records = []
     for lam in conicities:
         v = base.set("conicity", lam)
+        case = f"conicity {lam:g}" if profile is None else "profile tier"
         if args.method == "linear":
             import jax
 
-            _status(args, f"conicity {lam:g}: linear critical speed in {lo_kmh:g}-{hi_kmh:g} km/h (compiling the eigenvalue scan…)")
+            _status(args, f"{case}: linear critical speed in {lo_kmh:g}-{hi_kmh:g} km/h (compiling the eigenvalue scan…)")
             res = linear_critical_speed(v, speed_range=rng, contact=args.contact)
             found = bool(res.found)
-            rec = {"conicity": lam, "method": "linear", "status": "found" if found else "not found", "found": found,
-                   "speed_ms": float(res.speed) if found else None, "speed_kmh": float(ms_to_kmh(res.speed)) if found else None,
+            rec = {"conicity": lam if profile is None else None, "method": "linear", "status": "found" if found else "not found",
+                   "found": found, "speed_ms": float(res.speed) if found else None,
+                   "speed_kmh": float(ms_to_kmh(res.speed)) if found else None,
                    "frequency_hz": float(res.frequency) if found else None, "message": _kmh_text(res.message)}
             if found:
                 g = jax.grad(lambda veh: linear_critical_speed(veh, speed_range=rng, contact=args.contact).speed)(v)
-                rec["dV_dtheta"] = {n: float(g.get(n)) for n in SENSITIVITY_PARAMS}
+                rec["dV_dtheta"] = {n: float(g.get(n)) for n in params}
                 rec["dV_dtheta_unit"] = "m/s per SI unit of the parameter"
-                rec["elasticity"] = {n: float(g.get(n)) * float(v.get(n)) / float(res.speed) for n in SENSITIVITY_PARAMS}
+                rec["elasticity"] = {n: float(g.get(n)) * float(v.get(n)) / float(res.speed) for n in params}
             records.append(rec)
             speeds = np.linspace(rng[0], rng[1], 60)
-            _plot_root_locus(np.asarray(root_locus(v, speeds)), speeds, args.out / f"root_locus_conicity_{lam:g}.png")
+            name = f"root_locus_conicity_{lam:g}.png" if profile is None else "root_locus_profile.png"
+            _plot_root_locus(np.asarray(root_locus(v, speeds, profile)), speeds, args.out / name)
         else:
-            def trial(speed, amplitude, lam=lam):
-                _status(args, f"conicity {lam:g}: {args.method} trial at {ms_to_kmh(speed):.1f} km/h, hunting amplitude {amplitude * 1000:.2f} mm")
+            def trial(speed, amplitude, case=case):
+                _status(args, f"{case}: {args.method} trial at {ms_to_kmh(speed):.1f} km/h, hunting amplitude {amplitude * 1000:.2f} mm")
 
-            _status(args, f"conicity {lam:g}: nonlinear critical speed by {args.method} in {lo_kmh:g}-{hi_kmh:g} km/h…")
+            _status(args, f"{case}: nonlinear critical speed by {args.method} in {lo_kmh:g}-{hi_kmh:g} km/h…")
             res = nonlinear_critical_speed(v, method=args.method, speed_range=rng, progress=trial, contact=args.contact)
             found = bool(res.found)
-            records.append({"conicity": lam, "method": args.method, "status": "found" if found else "not found", "found": found,
+            records.append({"conicity": lam if profile is None else None, "method": args.method,
+                            "status": "found" if found else "not found", "found": found,
                             "speed_ms": res.speed if found else None, "speed_kmh": res.speed * 3.6 if found else None,
                             "resolution_kmh": res.resolution * 3.6 if found else None, "message": _kmh_text(res.message)})
-        print(f"conicity {lam:g}: {records[-1]['message']}")
-    path = atomic_write_text(args.out / "critical_speed.json",
-                             strict_json({"layout": args.layout, "speed_range_kmh": [lo_kmh, hi_kmh], "results": records}, indent=2))
+        print(f"{case}: {records[-1]['message']}")
+    doc = {"layout": args.layout, "contact": args.contact, "speed_range_kmh": [lo_kmh, hi_kmh], "results": records}
+    if profile is not None:
+        doc["profile"] = {"wheel": "S1002", "rail": "60E1", "inclinations": [f"1:{1 / i:g}" if i else "vertical" for i in profile.inclinations],
+                          "gauge_mm": float(profile.nominal_gauge) * 1000.0}
+    path = atomic_write_text(args.out / "critical_speed.json", strict_json(doc, indent=2))
     print(f"wrote {path}")
     return 0
 
