@@ -25,6 +25,7 @@ from railjax.contact import (
     equivalent_conicity,
     rail_60e1,
     s1002,
+    two_point_offsets,
 )
 from railjax.contact._profiles import s1002_height
 
@@ -177,6 +178,26 @@ def test_manchester_benchmark_flange_contact(manchester):
         assert t.delta_r_difference[0, k] == pytest.approx(dr_ref, abs=0.45 * MM), ymm
     onset = y[np.argmax(t.gamma[0, :, 0] > 0.8)]
     assert onset == pytest.approx(6.5 * MM)  # first benchmark point on the flange in both
+
+
+def test_wheel_profiles_in_the_wrong_units_or_frame_and_impossible_gauges_are_named_errors(tmp_path):
+    """Mistakes a review made with real files: S1002 written in metres, with its origin at the
+    flange back, mirrored; and gauges that leave the S1002 wheelset no flangeway clearance
+    (EN 13715 / 13674-1 geometry: at A_R 1360 mm the flange faces are 1425 mm apart, so at
+    1400 mm the centred wheelset is in flange contact). Each is a ValueError naming the value."""
+    w = s1002(step=5e-4)
+    cases = {"metres.csv": (np.c_[w.y, w.z], r"spans 0.13 mm laterally.*in mm.*metres"),
+             "flange_back_origin.csv": (np.c_[w.y / MM + 70.0, w.z / MM], r"y from 0 to 130 mm is not allowed.*measuring circle"),
+             "mirrored.csv": (np.c_[-w.y[::-1] / MM, w.z[::-1] / MM], r"has no flange.*at y = 55 mm.*mirrored")}
+    for name, (rows, message) in cases.items():
+        np.savetxt(tmp_path / name, rows, delimiter=",")
+        with pytest.raises(ValueError, match=message):
+            two_point_offsets(WheelProfile.from_csv(tmp_path / name), rail_60e1(), [1.435])
+    with pytest.raises(ValueError, match=r"gauge 1400 mm with flange-back spacing 1360 mm is not allowed.*flange contact when centred"):
+        two_point_offsets(w, rail_60e1(step=1e-4), [1.400])
+    # a wide flange-back spacing's flange is found beyond the old fixed search limit (1435 mm: 25 mm)
+    wide = two_point_offsets(w, rail_60e1(step=1e-4), [1.435], flange_back_spacing=1.300)
+    assert 0.030 < wide[0, 0] < 0.040
 
 
 def test_cone_on_knife_edge_rail_reproduces_the_conical_tier():

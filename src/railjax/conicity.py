@@ -87,8 +87,8 @@ def run_conicity(args) -> int:
     y_max = float(amps.max()) + 0.008
     y = np.linspace(-y_max, y_max, 2 * int(round(y_max / 5e-5)) + 1)
     t0 = time.perf_counter()
+    onset = two_point_offsets(wheel, rail, gauges, inclination, **kw)  # first: it checks that each gauge fits the wheelset
     table = contact_table(wheel, rail, y, gauges, inclination, **kw)
-    onset = two_point_offsets(wheel, rail, gauges, inclination, **kw)
     dr = table.delta_r_difference
     results = []
     for k, g in enumerate(gauges):
@@ -127,8 +127,10 @@ def run_conicity(args) -> int:
     _figure(y, dr, args.gauge_mm, results, args.amplitude_mm, args.out / "conicity.png")
     for r in results:
         lam = ", ".join(f"{a} mm: {v:.4f}" if v is not None else f"{a} mm: n/a" for a, v in r["equivalent_conicity"].items())
+        beyond = [a for a in r["equivalent_conicity"] if float(a) >= r["two_point_contact_y_mm"]]
+        note = f" (the {', '.join(beyond)} mm amplitude reaches it: that lambda_eq includes flange contact)" if beyond else ""
         print(f"gauge {r['gauge_mm']:.1f} mm: equivalent conicity {lam}; flange contact at "
-              f"|y| = {r['two_point_contact_y_mm']:.2f} mm")
+              f"|y| = {r['two_point_contact_y_mm']:.2f} mm{note}")
     print(f"wrote {args.out / 'conicity.json'} and {args.out / 'conicity.png'}")
     return 0
 

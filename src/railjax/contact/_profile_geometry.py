@@ -343,16 +343,27 @@ def two_point_offsets(
     Column 0: the displacement u > 0 towards the left rail at which the left wheel's contact
     angle first exceeds `flange_angle` (the contact has jumped to the flange: two-point contact
     begins); column 1: the same towards the right rail, as a positive magnitude. Found by
-    bisection of the rigid-contact solution to `tol` (m) within [-10 mm, (G - 1.425 m)/2 + 20 mm]
-    (a contact beyond the wheel's steepest flank point counts as flange contact too).
+    bisection of the rigid-contact solution to `tol` (m) within [-10 mm, (G - A_R - 65 mm)/2 + 20 mm]
+    (65 mm: twice the nominal flange thickness; a contact beyond the wheel's steepest flank point
+    counts as flange contact too). A wheel without a flange, a wheelset in flange contact when
+    centred, or one that meets no flange within the range is a ValueError naming the gauge.
     """
     gauge = np.atleast_1d(np.asarray(gauge, float))
     out = np.empty((gauge.size, 2))
-    flank = (wheel.y > wheel.y[np.argmin(wheel.z)]) & (wheel.y < 0)  # from the flange tip to the datum
+    tip = int(np.argmin(wheel.z))  # the flange tip: the wheel's lowest point
+    depth = float(np.interp(0.0, wheel.y, wheel.z) - wheel.z[tip])
+    if wheel.y[tip] >= 0.0 or depth < 0.010:
+        raise ValueError(
+            f"wheel profile {wheel.name!r} has no flange to find two-point contact on: its lowest point lies "
+            f"{depth * 1000:.1f} mm below the measuring circle, at y = {wheel.y[tip] * 1000:g} mm; in the wheel's frame "
+            "the flange is a dip 20-40 mm deep at negative y (is the profile mirrored, upside down, or cut before the flange?)")
+    flank = (wheel.y > wheel.y[tip]) & (wheel.y < 0)  # from the flange tip to the datum
     steepest = wheel.y[flank][np.argmax(np.gradient(wheel.z, wheel.y)[flank])]
+    spacing = kwargs.get("flange_back_spacing", FLANGE_BACK_SPACING)
     for side, sign in ((0, 1.0), (1, -1.0)):
         lo = np.full(gauge.size, -0.010)
-        hi = (gauge - 1.425) / 2 + 0.020
+        hi = (gauge - spacing - 0.065) / 2 + 0.020
+        top = hi.copy()
         while np.max(hi - lo) > tol:
             mid = 0.5 * (lo + hi)
             g, wc = _gamma_at(wheel, rail, sign * mid, gauge, inclination, side, **kwargs)
@@ -362,6 +373,13 @@ def two_point_offsets(
             hi = np.where(flange, mid, hi)
             lo = np.where(flange, lo, mid)
         out[:, side] = 0.5 * (lo + hi)
+        for k in np.nonzero((out[:, side] <= 0.0) | (out[:, side] >= top - 2 * tol))[0]:
+            where = "already in flange contact when centred" if out[k, side] <= 0.0 else \
+                f"in no flange contact up to u = {top[k] * 1000:.1f} mm"
+            raise ValueError(
+                f"gauge {gauge[k] * 1000:g} mm with flange-back spacing {spacing * 1000:g} mm is not allowed for wheel "
+                f"{wheel.name!r} on rail {rail.name!r}: the wheelset is {where} (two-point onset at "
+                f"{out[k, side] * 1000:.2f} mm); the gauge must leave the flanges a positive clearance")
     return out
 
 

@@ -111,6 +111,11 @@ class WheelProfile:
         y = np.array(self.y, dtype=float)
         z = np.array(self.z, dtype=float)
         _check_curve(y, z, f"wheel profile {self.name!r}")
+        if not (y[0] < 0.0 < y[-1]):
+            raise ValueError(
+                f"wheel profile {self.name!r}: y from {y[0] / _MM:g} to {y[-1] / _MM:g} mm is not allowed; the frame puts "
+                "the measuring circle at y = 0 inside the profile, the flange at negative y and the field side at positive "
+                "y (S1002: -70 to 60 mm)")
         if not (y[0] - 1e-9 <= self.flange_back <= 0.0):
             raise ValueError(f"wheel profile {self.name!r}: flange_back {self.flange_back} m must lie in [y_min, 0]")
         y.setflags(write=False), z.setflags(write=False)
@@ -251,5 +256,12 @@ def _read_csv(path) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(
             f"{path}: row {lines[k]}: y_mm = {y[k]:g} is not allowed; the lateral coordinate must be strictly "
             f"monotone (previous row {lines[k - 1]} has y_mm = {y[k - 1]:g})"
+        )
+    span = y[-1] - y[0]
+    if span < 10.0:
+        raise ValueError(
+            f"{path}: the profile spans {span:g} mm laterally (y_mm from {y[0]:g} to {y[-1]:g}), which is not allowed; "
+            "the coordinates are in mm and a wheel profile spans about 130 mm, a rail head about 70 mm (coordinates in "
+            "metres would look like this: multiply them by 1000)"
         )
     return y * _MM, z * _MM
