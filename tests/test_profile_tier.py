@@ -123,3 +123,17 @@ def test_rail_inclination_along_the_track_selects_the_contact_geometry(wheelset)
     # a given table must hold the track's inclinations
     with pytest.raises(ValueError, match=r"rail inclination takes \(0.0, 0.025\), but the profile table holds \(0.025,\)"):
         railjax.VehicleDynamics.build(wheelset, mixed, SPEED, contact="profile", profile=ProfileGeometry.default())
+
+
+def test_gauge_outside_the_profile_table_is_a_named_error(wheelset, profile):
+    """The default table holds gauges 1425-1460 mm (`ProfileGeometry.default`); beyond it the
+    contact functions would be held at the table's edge, so a track at 1470 mm would run the
+    1460 mm contact (a review measured its 18.60 mm margin, the 1460 mm onset, where the
+    profiles give 23.4 mm at 1470). Refused before tracing; in the Monte Carlo the random
+    gauge too, to 3 std (the default turnout's gauge 1435-1448.5 mm leaves 3.33 mm of std)."""
+    with pytest.raises(ValueError, match=r"gauge, 1470.0 to 1470.0 mm, reaches .*it holds 1425 to 1460 mm"):
+        _dyn(wheelset, gauge=1.470, profile=profile)
+    _dyn(wheelset, gauge=1.455, profile=profile)  # inside: fine
+    with pytest.raises(ValueError, match=r"3 std of the random gauge \(50 mm\).*a gauge std of at most 3.33 mm"):
+        railjax.monte_carlo(railjax.Vehicle.default(), railjax.Turnout.default(), [80.0], 4, jax.random.key(0),
+                            contact="profile", generator=railjax.IndependentNormalGauge(std=0.05), progress=False)

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._errors import check_speed
+from ._errors import check_speed, is_concrete
 from ._extremum import RefinedMinimum
 from ._units import ms_to_kmh
 from .params import Vehicle
@@ -29,7 +29,7 @@ from . import distributed
 from .track import AbstractGaugeGenerator, IndependentNormalGauge, Track
 from .vehicle import VehicleDynamics, rear_overhang, wheelset_x_offsets
 from . import _interrupt
-from .vehicle._dynamics import resolve_profile
+from .vehicle._dynamics import check_gauge_in_table, resolve_profile
 from ._checkpoint import fingerprint
 
 FAILURE_POLICIES = ("unstable", "exclude")
@@ -403,6 +403,9 @@ def monte_carlo(
     generator = IndependentNormalGauge() if generator is None else generator
     options = checked_options(MC_SOLVER_OPTIONS if options is None else options)
     profile = resolve_profile(contact, profile, turnout)
+    std = getattr(generator, "std", None)
+    if std is not None and is_concrete(std):  # the random gauge too, to 3 std
+        check_gauge_in_table(profile, turnout, 3.0 * float(std), f" and 3 std of the random gauge ({float(std) * 1e3:g} mm)")
     n, batch_size = int(n), int(batch_size)
     check_vehicle_on_track(vehicle, turnout, option_names={"track": "turnout"})
     stride = max(1, (n_save - 1) // max(trace_points - 1, 1))

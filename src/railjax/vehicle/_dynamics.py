@@ -426,7 +426,27 @@ def resolve_profile(contact: str, profile=None, track=None):
         if not ok:
             raise ValueError(f"the track's rail inclination takes {wanted}, but the profile table holds {have}; build it "
                              f"with ProfileGeometry.build(inclination={wanted}).")
+    check_gauge_in_table(profile, track)
     return profile
+
+
+def check_gauge_in_table(profile, track, spread: float = 0.0, spread_text: str = "") -> None:
+    """ValueError where a concrete track's gauge, widened by `spread` (m) each way (the Monte
+    Carlo's random deviations), leaves the profile table's gauge range: outside it the contact
+    functions would be held at the table's edge (the gauge acts no more)."""
+    gauge = getattr(track, "gauge", None)
+    if profile is None or gauge is None or not is_concrete(gauge):
+        return
+    g = np.asarray(gauge, dtype=float)
+    lo, hi = profile.gauge0, profile.gauge0 + (profile.n_gauge - 1) * profile.gauge_step
+    g_min, g_max = float(g.min()) - spread, float(g.max()) + spread
+    if g_min < lo - 1e-9 or g_max > hi + 1e-9:
+        raise ValueError(
+            f"the track's gauge, {g.min() * 1e3:.1f} to {g.max() * 1e3:.1f} mm{spread_text}, reaches {g_min * 1e3:.1f} to "
+            f"{g_max * 1e3:.1f} mm, which is not allowed with this profile table: it holds {lo * 1e3:.0f} to {hi * 1e3:.0f} mm "
+            "(outside, the contact functions would be held at its edge); build one that covers it, "
+            "ProfileGeometry.build(gauges=(G_min, G_max)) in m, and pass it as profile="
+            + (f", or give a gauge std of at most {max(min(g.min() - lo, hi - g.max()), 0.0) / 3 * 1e3:.2f} mm" if spread else ""))
 
 
 def _track_inclinations(track) -> tuple | None:
