@@ -112,3 +112,29 @@ def test_curving_penalty_only_penalises_stiffer_yaw_suspension():
     v = railjax.Vehicle.default()
     assert float(curving_penalty(v.set("primary_kx", 1e7), v)) == 0.0
     assert float(curving_penalty(v.set("primary_kx", 2.8e7 * np.e), v, weight=0.1)) == pytest.approx(0.1)
+
+
+def test_ramp_does_not_read_a_dying_perturbation_as_hunting(monkeypatch):
+    """The ramp starts from an 8 mm perturbation, above the 2 mm threshold: where it dies out at
+    once (a vehicle far below its critical speed at the top of the range) the last exceedance
+    falls within the first window, and the top speed is not a critical speed (a review got
+    "576.0 +- 0.1 km/h, found" from the ramp where the bisection said "no hunting"). A stand-in
+    trajectory, so the verdict is checked without a 120 s simulation: a decay from 8 mm with a
+    0.1 s time constant, and, against it, a cycle of 4 mm that stops half-way down the ramp."""
+    import types
+
+    from railjax.stability import _hunting
+
+    def stand_in(y_of_t):
+        def fake_simulate(vehicle, track, speed, *, duration, n_save, **kw):
+            t = np.linspace(0.0, duration, n_save)
+            return types.SimpleNamespace(message="ok", t=t, wheelset_y=np.stack([y_of_t(t, duration)] * 2, axis=-1))
+        return fake_simulate
+
+    vehicle = railjax.Vehicle.default("wheelset")
+    monkeypatch.setattr(_hunting, "simulate", stand_in(lambda t, T: 8e-3 * np.exp(-t / 0.1) * np.cos(12 * t)))
+    r = nonlinear_critical_speed(vehicle, method="ramp", speed_range=(40.0, 160.0))
+    assert not r.found and "died out within the first 2 s" in r.details["reason"]
+    monkeypatch.setattr(_hunting, "simulate", stand_in(lambda t, T: 4e-3 * np.sin(12 * t) * (t < 0.5 * T)))
+    r = nonlinear_critical_speed(vehicle, method="ramp", speed_range=(40.0, 160.0), ramp_rate=4.0)
+    assert r.found and abs(r.speed - 100.0) < 1.0  # the cycle stops at the middle of 160 -> 40 m/s

@@ -74,7 +74,8 @@ def hunting_amplitude(vehicle: Vehicle, speed: float, *, initial_lateral=8e-3, d
 def _ramp(vehicle, lo, hi, rate, window, threshold, initial_lateral, common) -> NonlinearCriticalSpeed:
     """One ramp from hi down to lo at `rate` m/s^2: the speed at which |y| of the leading
     wheelset last exceeds the threshold (the trailing-window envelope only decides whether the
-    motion had died out by the end)."""
+    motion had died out by the end). Not found where it never exceeds it after the first
+    `window` s (the initial perturbation dying out is no hunting: the bisection's verdict at hi)."""
     total = (hi - lo) / rate
     n_save = int(total * 100) + 1  # 100 samples per second: hunting is at a few Hz
     traj = simulate(vehicle, _track(), hi, duration=total, initial_lateral=initial_lateral,
@@ -92,6 +93,9 @@ def _ramp(vehicle, lo, hi, rate, window, threshold, initial_lateral, common) -> 
     if env[-1] > threshold:
         return NonlinearCriticalSpeed(float("nan"), float("nan"), "ramp", False, {**details, "reason": f"still hunting at {lo:g} m/s"})
     last = np.where(y > threshold)[0][-1]  # the last time the motion exceeded the threshold
+    if last <= w:  # only the perturbation itself, dying out within the first window: no hunting at hi
+        return NonlinearCriticalSpeed(float("nan"), float("nan"), "ramp", False, {
+            **details, "reason": f"no hunting at {hi:g} m/s: the perturbation died out within the first {window:g} s"})
     res = 0.5 * rate * HALF_PERIOD  # a peak is missed by at most half a hunting period
     return NonlinearCriticalSpeed(float(speed_t[last]), float(res), "ramp", True, details)
 
