@@ -50,6 +50,9 @@ def test_simulate_writes_summary_and_figure(tmp_path, capsys):
     summary = json.loads((tmp_path / "summary.json").read_text(), parse_constant=lambda c: pytest.fail(f"JSON {c}"))
     assert summary["status"] == "ok" and len(summary["min_flange_margin_mm"]) == 4
     assert summary["wheelset_numbering"] == "wheelset 1 leads" and summary["warnings"] == []
+    # the run says which model ran (simulate's default tier is the conical one)
+    assert summary["contact"] == "conical" and summary["creep_law"] and summary["flange"]
+    assert "conical contact tier" in printed
     png = (tmp_path / "lateral_displacement.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
 
@@ -62,6 +65,7 @@ def test_simulate_rejects_bad_speed(tmp_path):
 def test_sts_writes_results_tables_and_figures(tmp_path, capsys):
     out = tmp_path / "sts"
     assert main(["sts", "--speeds-kmh", "300", "350", "--realisations", "6", "--seed", "0", "--out", str(out), "--quiet"]) == 0
+    assert "profile contact tier (S1002 on 60E1), gauge std 1.497 mm" in capsys.readouterr().out  # the default tier, said
     data = json.loads((out / "results.json").read_text())
     assert [r["speed_kmh"] for r in data["results"]] == [300.0, 350.0]
     for r in data["results"]:

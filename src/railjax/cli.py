@@ -566,7 +566,11 @@ def _sts_run(args) -> int:
                   f"{', '.join(f'{k} x{c}' for k, c in result.failure_messages(i).items())}); P undefined.")
     loaded = result.settings["chunks_loaded_from_checkpoint"]
     resumed = f" ({loaded} chunks resumed from the checkpoint)" if loaded else ""
-    print(f"wall time {wall:.0f} s for {args.realisations} x {len(args.speeds_kmh)} crossings{resumed}; wrote {args.out}")
+    tier = "profile contact tier (S1002 on 60E1)" if args.contact == "profile" else "conical contact tier"
+    std = getattr(generator, "std", None)
+    std_text = f", gauge std {float(std) * 1e3:.3f} mm" if std is not None else ""
+    print(f"wall time {wall:.0f} s for {args.realisations} x {len(args.speeds_kmh)} crossings{resumed}, {tier}{std_text}; "
+          f"wrote {args.out}")
     return 0
 
 
@@ -607,7 +611,9 @@ def cmd_simulate(args) -> int:
     _status(args, f"simulate: integrated in {wall:.1f} s, {int(np.asarray(traj.num_steps))} steps -> {traj.message}")
     summary, lines = simulate_summary(traj.message, int(np.asarray(traj.num_steps)), np.asarray(traj.flange_margin),
                                       np.asarray(traj.wheel_loads), float(np.asarray(traj.static_wheel_load)))
-    summary = {"speed_kmh": args.speed_kmh, "layout": vehicle.layout, "track": track.name, **summary, "wall_time_s": wall}
+    summary = {"speed_kmh": args.speed_kmh, "layout": vehicle.layout, "track": track.name, "contact": args.contact,
+               "creep_law": args.creep_law, "flange": args.flange, "initial_lateral_mm": args.initial_lateral_mm,
+               **summary, "wall_time_s": wall}
     from . import safety
 
     assessment = traj.safety(vehicle)
@@ -615,7 +621,8 @@ def cmd_simulate(args) -> int:
     figure = plot_lateral_displacement(traj, track, args.out / "lateral_displacement.png")
     safety.plot_safety(traj, assessment, args.out / "safety.png")
     path = atomic_write_text(args.out / "summary.json", strict_json(summary, indent=2))
-    print(f"railjax simulate: {vehicle.layout} over {track.name} at {args.speed_kmh:g} km/h -> {traj.message}")
+    print(f"railjax simulate: {vehicle.layout} over {track.name} at {args.speed_kmh:g} km/h, {args.contact} contact tier, "
+          f"{args.creep_law} creep -> {traj.message}")
     print("\n".join(lines))
     print("\n".join(safety.summary_lines(assessment)))
     print(f"  solver steps {summary['solver_steps']}, wall time {wall:.1f} s (including compilation)")
