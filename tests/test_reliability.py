@@ -530,9 +530,11 @@ def test_cli_user_errors_are_one_line_fuzz(tmp_path):
         (["report", tmp_path / "nothing"], ["nothing", "no such directory"]),
         (["report", f["a_file"]], ["a_file", "is a file"]),
         (["report", tmp_path], ["no run.json"]),
+        (["conicity", "--amplitude-mm", "3", "3.0", "--out", out], ["--amplitude-mm 3 3", "each amplitude once"]),
+        (["conicity", "--out", f["a_file"]], ["a_file", "is a file"]),  # refused before the computation
     ]
     debug = ["simulate", "--speed-kmh", "100", "--out", out, "--vehicle", str(f["heavy.toml"]), "--debug"]
-    helps = [["--help"], *([c, "--help"] for c in ("simulate", "sts", "report", "critical-speed", "tune"))]
+    helps = [["--help"], *([c, "--help"] for c in ("simulate", "sts", "report", "critical-speed", "tune", "conicity"))]
     results = run_driver([argv for argv, _ in cases] + helps + [debug], tmp_path)
     assert results[-1]["code"] == 1 and "Traceback" in results[-1]["stderr"]  # item 6: --debug shows the traceback
     failed = []
@@ -549,7 +551,11 @@ def test_cli_user_errors_are_one_line_fuzz(tmp_path):
     for text, needle in ((sts, "(default: unstable)"), (sts, "(default: paper)"), (sts, "--no-traces"), (sts, "--out"),
                          (crit, "(default: linear)"), (crit, "18-720 km/h"), (crit, "(default: out)"),
                          (tune, "(default: critical-speed)"), (tune, "(default: 10)"), (tune, "(default: 300.0)"),
-                         (help_text[("simulate", "--help")], "--debug")):
+                         (help_text[("simulate", "--help")], "--debug"),
+                         # a default of 0 is stated too (0 == False once hid it), and conicity's defaults
+                         (help_text[("simulate", "--help")], "flangeway clearance) (default: 0.0)"), (sts, "(default: 0)"),
+                         (help_text[("conicity", "--help")], "top of rail (default: 1435.0)"),
+                         (help_text[("conicity", "--help")], "(default: 3.0)")):
         assert needle in " ".join(text.split()), needle
     assert "m/s" not in crit and "m/s" not in sts  # km/h and mm at the CLI edge
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import sys
 import time
@@ -41,8 +42,9 @@ class _Help(argparse.HelpFormatter):
 
     def _get_help_string(self, action):
         text = action.help or ""
-        if ("default" in text or action.default in (None, False, argparse.SUPPRESS) or action.required
-                or not action.option_strings):
+        # `is`, not `in`: a default of 0 or 0.0 equals False and is still stated
+        if ("default" in text or action.default is None or action.default is False or action.default is argparse.SUPPRESS
+                or action.required or not action.option_strings):
             return text
         default = " ".join(map(str, action.default)) if isinstance(action.default, (list, tuple)) else action.default
         return f"{text} (default: {default})"
@@ -203,7 +205,7 @@ def _parser() -> argparse.ArgumentParser:
     u.add_argument("--realisations", type=_integer, default=32, help="realisations of the STS objective (>= 1)")
     u.add_argument("--seed", type=_integer, default=0, help="random seed of the STS objective")
     u.add_argument("--out", type=Path, default=Path("out"), help="output directory (created if missing)")
-    k = add_conicity_parser(sub)
+    k = add_conicity_parser(sub, formatter_class=_Help)
     k.add_argument("--debug", action="store_true", help="show the full traceback of an error")
     from .sensitivity import add_sensitivity_parser
 
@@ -716,6 +718,9 @@ def main(argv=None) -> int:
             hint = " nothing was written."
         sys.stderr.write(f"railjax: interrupted (Ctrl-C);{hint}\n")
         raise SystemExit(130) from None
+    except BrokenPipeError:  # the reader went away (`railjax ... | head`): stop quietly, as other tools do
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise SystemExit(1) from None
     except Exception as e:
         if args.debug:
             raise

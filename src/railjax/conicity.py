@@ -25,10 +25,10 @@ from pathlib import Path
 _INCLINATIONS = {40: 1 / 40, 20: 1 / 20, 0: 0.0}
 
 
-def add_conicity_parser(subparsers) -> argparse.ArgumentParser:
+def add_conicity_parser(subparsers, formatter_class=argparse.HelpFormatter) -> argparse.ArgumentParser:
     """Register the `conicity` command on an argparse subparsers object."""
     c = subparsers.add_parser(
-        "conicity",
+        "conicity", formatter_class=formatter_class,
         help="equivalent conicity (EN 15302) and flange-contact onset of a wheel on a rail against gauge",
         description=(
             "Solve the rigid-wheelset contact of the wheel profile on the rail profile (both rails inclined "
@@ -44,7 +44,7 @@ def add_conicity_parser(subparsers) -> argparse.ArgumentParser:
     c.add_argument("--rail-csv", type=Path, default=None, help="measured rail profile, CSV of y_mm, z_mm (replaces --rail)")
     c.add_argument("--inclination", type=float, default=40.0, help="rail inclination 1:N, N = 40 (default), 20, or 0 for vertical rails")
     c.add_argument("--gauge-mm", type=float, nargs="+", default=[1435.0], help="track gauge(s), mm, 14 mm below the top of rail")
-    c.add_argument("--amplitude-mm", type=float, nargs="+", default=[3.0], help="amplitude(s) of the wheelset motion, mm (EN 15302: 2-6)")
+    c.add_argument("--amplitude-mm", type=float, nargs="+", default=[3.0], help="amplitude(s) of the wheelset motion, mm, in (0, 10] (EN 15302: 2-6)")
     c.add_argument("--flange-back-mm", type=float, default=1360.0, help="flange-back spacing A_R of the wheelset, mm (default 1360)")
     c.add_argument("--no-roll", action="store_true",
                    help="EN 15302 convention: each wheel laid on its rail without the wheelset roll (default: rigid wheelset with roll)")
@@ -62,6 +62,13 @@ def _check(args):
     for a in args.amplitude_mm:
         if not (math.isfinite(a) and 0.0 < a <= 10.0):
             raise ValueError(f"--amplitude-mm {a!r} is not allowed; amplitudes must lie in (0, 10] mm")
+    keys = [f"{a:g}" for a in args.amplitude_mm]  # the JSON's keys
+    if len(set(keys)) < len(keys):
+        raise ValueError(f"--amplitude-mm {' '.join(f'{a:g}' for a in args.amplitude_mm)} is not allowed; each amplitude "
+                         "once (they key conicity.json, to 6 significant digits)")
+    keys = [f"{g:g}" for g in args.gauge_mm]
+    if len(set(keys)) < len(keys):
+        raise ValueError(f"--gauge-mm {' '.join(keys)} is not allowed; each gauge once")
     if not (math.isfinite(args.flange_back_mm) and 1300.0 <= args.flange_back_mm <= 1400.0):
         raise ValueError(f"--flange-back-mm {args.flange_back_mm!r} is not allowed; it must lie within 1300..1400 mm")
     if args.wheel_csv is None and args.wheel.upper() != "S1002":
@@ -73,6 +80,9 @@ def _check(args):
 def run_conicity(args) -> int:
     """Run `railjax conicity` (raises ValueError with a one-line message on a user error)."""
     _check(args)
+    from .cli import check_out
+
+    check_out(args.out)  # before any computation
     import numpy as np
 
     from . import __version__
@@ -122,7 +132,6 @@ def run_conicity(args) -> int:
         "sources": "S1002: EN 13715 sections A-H (DLR coefficients); 60E1: EN 13674-1 arcs R300/R80/R13, 1:20 flank",
         "wall_time_s": wall,
     }
-    args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "conicity.json").write_text(json.dumps({"results": results, "settings": settings, "provenance": provenance}, indent=2))
     _figure(y, dr, args.gauge_mm, results, args.amplitude_mm, args.out / "conicity.png")
     for r in results:

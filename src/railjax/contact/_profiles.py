@@ -224,25 +224,28 @@ def _read_csv(path) -> tuple[np.ndarray, np.ndarray]:
     if not path.is_file():
         raise ValueError(f"{path}: no such profile file (a CSV of y_mm, z_mm rows is expected)")
     rows = []
-    with path.open(newline="") as fh:
-        for lineno, row in enumerate(csv.reader(fh), start=1):
-            cells = [c.strip() for c in row]
-            if not cells or not any(cells) or cells[0].startswith("#"):
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a text file, which is not allowed; a profile is a CSV of y_mm, z_mm rows") from None
+    for lineno, row in enumerate(csv.reader(text.splitlines()), start=1):
+        cells = [c.strip() for c in row]
+        if not cells or not any(cells) or cells[0].startswith("#"):
+            continue
+        if len(cells) < 2:
+            raise ValueError(f"{path}: row {lineno}: {','.join(cells)!r} is not allowed; each row needs two numbers, y_mm and z_mm")
+        try:
+            y, z = float(cells[0]), float(cells[1])
+        except ValueError:
+            if not rows:  # a header line
                 continue
-            if len(cells) < 2:
-                raise ValueError(f"{path}: row {lineno}: {','.join(cells)!r} is not allowed; each row needs two numbers, y_mm and z_mm")
-            try:
-                y, z = float(cells[0]), float(cells[1])
-            except ValueError:
-                if not rows:  # a header line
-                    continue
-                raise ValueError(f"{path}: row {lineno}: {cells[0]!r}, {cells[1]!r} is not allowed; y_mm and z_mm must be numbers (mm)") from None
-            for name, v in (("y_mm", y), ("z_mm", z)):
-                if not math.isfinite(v):
-                    raise ValueError(f"{path}: row {lineno}: {name} = {v} is not allowed; coordinates must be finite numbers (mm)")
-                if abs(v) > 500.0:
-                    raise ValueError(f"{path}: row {lineno}: {name} = {v} is not allowed; profile coordinates are in mm and must lie within +-500 mm")
-            rows.append((lineno, y, z))
+            raise ValueError(f"{path}: row {lineno}: {cells[0]!r}, {cells[1]!r} is not allowed; y_mm and z_mm must be numbers (mm)") from None
+        for name, v in (("y_mm", y), ("z_mm", z)):
+            if not math.isfinite(v):
+                raise ValueError(f"{path}: row {lineno}: {name} = {v} is not allowed; coordinates must be finite numbers (mm)")
+            if abs(v) > 500.0:
+                raise ValueError(f"{path}: row {lineno}: {name} = {v} is not allowed; profile coordinates are in mm and must lie within +-500 mm")
+        rows.append((lineno, y, z))
     if len(rows) < 10:
         raise ValueError(f"{path}: {len(rows)} data rows is not allowed; a profile needs at least 10 points (y_mm, z_mm)")
     lines = np.array([r[0] for r in rows])
