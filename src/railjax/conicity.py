@@ -62,13 +62,10 @@ def _check(args):
     for a in args.amplitude_mm:
         if not (math.isfinite(a) and 0.0 < a <= 10.0):
             raise ValueError(f"--amplitude-mm {a!r} is not allowed; amplitudes must lie in (0, 10] mm")
-    keys = [f"{a:g}" for a in args.amplitude_mm]  # the JSON's keys
-    if len(set(keys)) < len(keys):
-        raise ValueError(f"--amplitude-mm {' '.join(f'{a:g}' for a in args.amplitude_mm)} is not allowed; each amplitude "
-                         "once (they key conicity.json, to 6 significant digits)")
-    keys = [f"{g:g}" for g in args.gauge_mm]
-    if len(set(keys)) < len(keys):
-        raise ValueError(f"--gauge-mm {' '.join(keys)} is not allowed; each gauge once")
+    for option, noun, values in (("--amplitude-mm", "amplitude", args.amplitude_mm), ("--gauge-mm", "gauge", args.gauge_mm)):
+        keys = [f"{v:g}" for v in values]  # as conicity.json writes them (the amplitudes key its mappings)
+        if len(set(keys)) < len(keys):
+            raise ValueError(f"{option} {' '.join(keys)} is not allowed; each {noun} once (to 6 significant digits)")
     if not (math.isfinite(args.flange_back_mm) and 1300.0 <= args.flange_back_mm <= 1400.0):
         raise ValueError(f"--flange-back-mm {args.flange_back_mm!r} is not allowed; it must lie within 1300..1400 mm")
     if args.wheel_csv is None and args.wheel.upper() != "S1002":

@@ -404,8 +404,8 @@ def monte_carlo(
     options = checked_options(MC_SOLVER_OPTIONS if options is None else options)
     profile = resolve_profile(contact, profile, turnout)
     std = getattr(generator, "std", None)
-    if std is not None and is_concrete(std):  # the random gauge too, to 3 std
-        check_gauge_in_table(profile, turnout, 3.0 * float(std), f" and 3 std of the random gauge ({float(std) * 1e3:g} mm)")
+    if std is not None and is_concrete(std):  # the random gauge too (`GAUGE_STD_COVER` of its std)
+        check_gauge_in_table(profile, turnout, float(std))
     n, batch_size = int(n), int(batch_size)
     check_vehicle_on_track(vehicle, turnout, option_names={"track": "turnout"})
     stride = max(1, (n_save - 1) // max(trace_points - 1, 1))

@@ -430,23 +430,31 @@ def resolve_profile(contact: str, profile=None, track=None):
     return profile
 
 
-def check_gauge_in_table(profile, track, spread: float = 0.0, spread_text: str = "") -> None:
-    """ValueError where a concrete track's gauge, widened by `spread` (m) each way (the Monte
-    Carlo's random deviations), leaves the profile table's gauge range: outside it the contact
-    functions would be held at the table's edge (the gauge acts no more)."""
+GAUGE_STD_COVER = 3.0
+"""How many standard deviations of the Monte Carlo's random gauge the profile table must cover
+on either side of the track's nominal gauge (`check_gauge_in_table`)."""
+
+
+def check_gauge_in_table(profile, track, std: float = 0.0) -> None:
+    """ValueError where a concrete track's gauge, widened by `GAUGE_STD_COVER` standard
+    deviations `std` (m) of a random gauge each way, leaves the profile table's gauge range:
+    outside it the contact functions would be held at the table's edge (the gauge acts no more)."""
     gauge = getattr(track, "gauge", None)
     if profile is None or gauge is None or not is_concrete(gauge):
         return
     g = np.asarray(gauge, dtype=float)
     lo, hi = profile.gauge0, profile.gauge0 + (profile.n_gauge - 1) * profile.gauge_step
+    spread = GAUGE_STD_COVER * std
     g_min, g_max = float(g.min()) - spread, float(g.max()) + spread
     if g_min < lo - 1e-9 or g_max > hi + 1e-9:
+        random = f" and {GAUGE_STD_COVER:g} std of the random gauge ({std * 1e3:g} mm)" if std else ""
+        fits = max(min(g.min() - lo, hi - g.max()), 0.0) / GAUGE_STD_COVER
         raise ValueError(
-            f"the track's gauge, {g.min() * 1e3:.1f} to {g.max() * 1e3:.1f} mm{spread_text}, reaches {g_min * 1e3:.1f} to "
+            f"the track's gauge, {g.min() * 1e3:.1f} to {g.max() * 1e3:.1f} mm{random}, reaches {g_min * 1e3:.1f} to "
             f"{g_max * 1e3:.1f} mm, which is not allowed with this profile table: it holds {lo * 1e3:.0f} to {hi * 1e3:.0f} mm "
             "(outside, the contact functions would be held at its edge); build one that covers it, "
             "ProfileGeometry.build(gauges=(G_min, G_max)) in m, and pass it as profile="
-            + (f", or give a gauge std of at most {max(min(g.min() - lo, hi - g.max()), 0.0) / 3 * 1e3:.2f} mm" if spread else ""))
+            + (f", or give a gauge std of at most {fits * 1e3:.2f} mm" if std else ""))
 
 
 def _track_inclinations(track) -> tuple | None:
