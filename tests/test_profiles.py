@@ -198,6 +198,12 @@ def test_wheel_profiles_in_the_wrong_units_or_frame_and_impossible_gauges_are_na
     # a wide flange-back spacing's flange is found beyond the old fixed search limit (1435 mm: 25 mm)
     wide = two_point_offsets(w, rail_60e1(step=1e-4), [1.435], flange_back_spacing=1.300)
     assert 0.030 < wide[0, 0] < 0.040
+    # and where it should be: each wheel on its rail (no roll), a flange-back spacing 60 mm smaller
+    # moves each flange 30 mm from its rail, so the onset moves by exactly (1360 - 1300) / 2 mm
+    rail = rail_60e1(step=1e-4)
+    nominal, narrow = (two_point_offsets(w, rail, [1.435], flange_back_spacing=a_r, with_roll=False)[0]
+                       for a_r in (1.360, 1.300))
+    np.testing.assert_allclose(narrow - nominal, 0.030, atol=2e-6)  # the bisection's tolerance, 1 um, twice
 
 
 def test_cone_on_knife_edge_rail_reproduces_the_conical_tier():
