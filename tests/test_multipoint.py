@@ -115,42 +115,35 @@ def test_a22_patch_positions_on_the_rail_against_contact(a22):
 def test_a22_forces_on_the_rails_against_contact(a22):
     """Total longitudinal and lateral force of each wheel on its rail, Vermeulen-Johnson: the
     median error over the tread wheels (34) and the flange wheels (8), against CONTACT's exact
-    solution (errors relative to max(|F|, 150 N)). Measured: F_y 0.8 % tread (largest 146 %, at
-    y = 5 mm, where CONTACT's one patch spans the tread's and the flange root's contact areas),
-    1.3 % flange (largest 2 %); F_x 6.7 % tread (largest 13 %), 12.7 % flange (largest 16 %: the
-    law's saturation has no spin, the flange's is 1.9 1/m)."""
+    solution (errors relative to max(|F|, 150 N)). Measured: F_y 0.8 % tread (largest 102 %, at
+    y = 5 mm, where the tread and the flange root share the load), 1.3 % flange (largest 2 %);
+    F_x 6.3 % tread (largest 13 %), 12.7 % flange (largest 16 %: the law's saturation has no
+    spin, the flange's is 1.9 1/m). The law misses the tolerance on 3 of the 42 wheels (y = 5,
+    6.5 and 7 mm on the flanging side); FASTSIM holds it on all (below)."""
     err = np.abs(a22["on_rail"] - a22["ref"]) / np.maximum(np.abs(a22["ref"]), 150.0)
     tread, flange = err[~a22["flange"]], err[a22["flange"]]
     assert np.median(tread[:, 1]) < 0.02 and np.median(flange[:, 1]) < 0.04
     assert np.median(tread[:, 0]) < 0.10 and np.median(flange[:, 0]) < 0.16
 
 
-def test_a22_fastsim_holds_the_benchmark_tolerance_on_41_of_42_wheels(a22_fastsim):
+def test_a22_fastsim_holds_the_benchmark_tolerance_on_all_42_wheels(a22_fastsim):
     """FASTSIM (Kalker 1982), the law for the flange's large spin: total F_x and F_y of each
-    wheel on its rail within 10 % (tread) / 15 % (flange) of CONTACT or 150 N on 41 of the 42
-    wheels, all 8 flange wheels and the centred conformal tread among them (F_x 11 N against
-    CONTACT's 0.3 N: the patch's rolling radius the strips' radii weighted by their lengths,
-    Kalker's strip theory, `contact/_patches.py`; with the region's mean radius it was 199 N).
-    The miss is y = 5 mm on the flanging side (F_y -74 N against 132 N): CONTACT combines the
-    flange root's and the tread's interpenetration regions, 10 mm apart, into one patch in one
-    plane at 0.29 rad; here they are two patches, each in its own plane (docs/model.md).
-    Medians over the 34 tread / 8 flange wheels: F_x 6.9 % / 7.7 %, F_y 0.9 % / 0.5 %; the
-    largest tread F_x error 15 % (it was 133 %)."""
-    assert _misses(a22_fastsim) == [(5.0, "left")]
+    wheel on its rail within 10 % (tread) / 15 % (flange) of CONTACT or 150 N on all 42 wheels
+    (issue 26's criterion). The closest: y = 5 mm on the flanging side, F_y -8 N against
+    CONTACT's 132 N, where the flange root (8.2 kN) and the tread (1.4 kN), 10 mm apart, share
+    the wheel's load; the share is set by the patches' elastic interaction (Boussinesq, the
+    flange root's load taking 2.3 um of the tread's approach, `_patches._interaction`: without
+    it the tread carried 1.76 kN and F_y was -74 N, outside). The centred conformal tread:
+    F_x 11 N against CONTACT's 0.3 N (the strip-weighted rolling radius, `contact/_patches.py`;
+    with the region's mean radius it was 199 N). Medians over the 34 tread / 8 flange wheels:
+    F_x 6.9 % / 7.7 %, F_y 0.9 % / 0.5 %; the largest tread F_x error 15 %."""
+    assert _misses(a22_fastsim) == []
     err = np.abs(a22_fastsim["on_rail"] - a22_fastsim["ref"]) / np.maximum(np.abs(a22_fastsim["ref"]), 150.0)
     tread, flange = err[~a22_fastsim["flange"]], err[a22_fastsim["flange"]]
     assert np.median(tread[:, 0]) < 0.08 and np.median(flange[:, 0]) < 0.09
     assert np.median(tread[:, 1]) < 0.01 and np.median(flange[:, 1]) < 0.01
     assert np.max(tread[:, 0]) < 0.20
     assert np.max(flange[:, :2]) < 0.11
-
-
-@pytest.mark.xfail(strict=True, reason="issue 26's criterion, not met: FASTSIM 41 of 42 wheels (y = 5 mm's F_y on "
-                   "the flanging side, -74 N against 132 N: CONTACT's one planar patch over two interpenetration "
-                   "regions); Vermeulen-Johnson 39 (also F_x at 6.5-7 mm, -16 %: no spin in its saturation), "
-                   "docs/model.md")
-def test_a22_all_forces_within_the_benchmark_tolerance(a22_fastsim):
-    assert np.all(a22_fastsim["within"])
 
 
 # --------------------------------------------------------------------------------------------

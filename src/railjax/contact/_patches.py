@@ -28,7 +28,9 @@ frame: the slope of the rail at the patch, roll included), and its normal force 
 with the curvature sums of the patch's ellipse: rolling cos(theta) / r (the wheel's normal
 curvature along x by Meusnier's theorem; the straight rail adds none) and transverse the
 equivalent curvature of the zone's interpenetration region (below). No numerical parameter sets
-a contact stiffness: it is Hertz's, at each patch, in series with the track support.
+a contact stiffness: it is Hertz's, at each patch, in series with the track support. Two loaded
+patches of one wheel take approach from each other (each one's load lowers the surfaces under the
+other: Boussinesq's far field, `_interaction`): delta_k = p_k cos(theta_k) - Sum_j A_kj N_j.
 
 The patch's reference point and ellipse: the zone's interpenetration region (the virtual
 penetration of Piotrowski & Kik, "A simplified model of wheel/rail contact mechanics for
@@ -71,13 +73,15 @@ flange at A-2.2's y = 6.5 mm (15.6 mrad), which brings the wheelset's rise and r
 within 15 um and 2e-5 rad from 6.5 mm on (without it: 0.27 mm and 3.5e-4 rad off).
 
 Limits, stated:
-  * one patch per zone (tread | flange), each its own Hertz ellipse and its own plane, and no
-    elastic interaction between the patches. At A-2.2's y = 5 mm the gap has two minima 10 mm
-    apart (flange root; tread, 28 um higher, 20 um with the yaw's lift, beyond the virtual
-    penetration of 17 um: two separate regions) and CONTACT has contact on both, solved as one patch in one plane at its
-    weighted angle 0.29 rad (its patches closer than D_COMB = 4 mm, blended up to D_SEP = 8 mm,
-    are combined; the tread's own normal is at 0.14 rad): F_y on that wheel is 206 N off
-    CONTACT's (132 N). railjax's two patches' forces resolved in CONTACT's one plane give 106 N;
+  * one patch per zone (tread | flange), each its own Hertz ellipse and its own plane; the
+    patches interact elastically only through their mean approaches (Boussinesq's far field on
+    a half-space, `_interaction`), not through the shapes of their pressures. At A-2.2's
+    y = 5 mm the gap has two minima 10 mm apart (flange root; tread, 28 um higher, 20 um with
+    the yaw's lift, beyond the virtual penetration of 17 um: two separate regions); the flange
+    root's 8.2 kN takes 2.3 um of the tread's approach (the tread carries 1.41 kN; 1.76 kN
+    without the interaction) and F_y is -8 N against CONTACT's 132 N (-74 N without it). CONTACT
+    solves the two as one patch in one plane at its weighted angle 0.29 rad (its patches closer
+    than D_COMB = 4 mm, blended up to D_SEP = 8 mm, are combined);
   * the reference point and the ellipse are those of the region at N_ref, not at each instant's
     load (the approach of the patch and its normal force are the instant's); a table serves
     loads near its N_ref (the default, 68.7 kN, the default vehicles' static wheel load). On a
@@ -399,6 +403,11 @@ class PatchTable(eqx.Module):
                         f"r0 {radius} m; zones split at w = {', '.join(f'{s * 1e3:.2f}' for s in splits)} mm",
         )
 
+    @property
+    def rail_bodies(self) -> tuple:
+        """The rail body of each patch (`_interaction`): one rail carries every zone's patch."""
+        return (0,) * self.n_patches
+
     @staticmethod
     def default(inclination: float = 1 / 40) -> "PatchTable":
         """S1002 on 60E1 at the inclination (1:40 by default), cached per precision."""
@@ -485,12 +494,57 @@ def _once(tree):
     return jax.tree_util.tree_map(one, tree)
 
 
-def _normal_forces(q, excess, cos_angle, kappa, e_star):
+INTERACTION_PASSES = 3
+"""Passes of the patches' elastic interaction (`_normal_forces`), each from the loads of the one
+before (the first from the loads without it). On A-2.2's y = 5 mm (flange root 8.2 kN and tread
+1.4 kN, 10 mm apart; without the interaction 7.9 and 1.76 kN) the tread's load after 1 / 2 / 3
+passes is 40 / 4.6 / 0.5 N off the converged one (1406.2 N, 6 passes): each pass cuts the error
+about tenfold (a patch's load sensitivity dN/d(delta) = 1.5 N / delta times A_kj)."""
+
+
+def _interaction(bodies, x_c, y_c, rho, e_star):
+    """Influence coefficients of a wheel's patches on one another, (..., P, P) (m/N, zero on the
+    diagonal): the mean approach that patch j's load takes from patch k.
+
+    Boussinesq's point load on an elastic half-space (Johnson 1985, eq. 3.21b): at distance r
+    the surface moves u = (1 - nu^2) N / (pi E r); the wheel and the rail both yield, so two
+    patches on the same wheel and the same rail body interact by
+        A_kj = c_kj / (pi E* r_kj),   r_kj^2 = |p_k - p_j|^2 + (4 / (3 pi))^2 a_j b_j,
+    E* = E / (2 (1 - nu^2)), c_kj = 1 on one rail body and 1/2 between two (a switch and a stock
+    rail, a wing rail and a nose: only the wheel couples them); p = (x_c, y_c, -rho) the patches'
+    points in the wheelset frame. The term under the root is the patch's own size: at r = 0 it
+    gives the approach at the centre of a Hertz pressure p0 (1 - r^2 / a^2)^(1/2) on a circle
+    of radius a, 3 N / (4 a E*) (Johnson sec. 3.4), so the coefficient stays finite where two patches meet.
+    bodies: the table's rail body of each patch (`rail_bodies`). Returns (|p_k - p_j|^2 with
+    the diagonal set to 1, c_kj / (pi E*) with the diagonal 0)."""
+    pos = jnp.stack(jnp.broadcast_arrays(x_c, y_c, -rho), axis=-1)
+    dist2 = jnp.sum((pos[..., :, None, :] - pos[..., None, :, :]) ** 2, axis=-1)
+    b = np.asarray(bodies)
+    share = np.where(b[:, None] == b[None, :], 1.0, 0.5) * (1.0 - np.eye(b.size))
+    dist2 = jnp.where(share > 0, dist2, 1.0)  # no root of 0 on the diagonal (its derivative)
+    return dist2, jnp.asarray(share) / (jnp.pi * e_star)
+
+
+def _normal_forces(q, excess, cos_angle, kappa, e_star, interaction=None, area_factor=None):
     """Hertz normal force of each patch, N, at the highest patch's vertical penetration q (m):
-    patch k penetrates by q - excess_k, its approach is that times cos(angle_k). Returns
-    (N, (N / E*)^(2/3)); the second is delta / kappa, linear in the approach, so the ellipse's
-    size and the creep coefficients have finite derivatives where a patch opens."""
-    scaled = jnp.maximum((q[..., None] - excess) * cos_angle, 0.0) / kappa
+    patch k penetrates by q - excess_k, its approach is that times cos(angle_k), less the
+    approach that the other patches' loads take from it (`_interaction`; `INTERACTION_PASSES`
+    passes from the loads without it):
+        delta_k = (q - excess_k) cos(theta_k) - Sum_j A_kj N_j,   N_k = E* (delta_k / kappa_k)^(3/2).
+    Returns (N, (N / E*)^(2/3)); the second is delta / kappa, linear in the approach, so the
+    ellipse's size and the creep coefficients have finite derivatives where a patch opens."""
+    approach = jnp.maximum((q[..., None] - excess) * cos_angle, 0.0)
+    scaled = approach / kappa
+    if interaction is None:
+        return e_star * pow15(scaled), scaled
+    dist2, coefficient = interaction
+    for _ in range(INTERACTION_PASSES):
+        normal = e_star * pow15(scaled)
+        r2 = dist2 + (4.0 / (3.0 * jnp.pi)) ** 2 * (area_factor * scaled)[..., None, :]
+        # 0 where both vanish: an open patch (no load) at another's place (the sections' absent heads)
+        inverse = jnp.where(r2 > 0, jax.lax.rsqrt(jnp.where(r2 > 0, r2, 1.0)), 0.0)
+        taken = jnp.sum(coefficient * normal[..., None, :] * inverse, axis=-1)
+        scaled = jnp.maximum(approach - taken, 0.0) / kappa
     return e_star * pow15(scaled), scaled
 
 
@@ -595,7 +649,9 @@ def wheelset_patch_contact(
     angle; track frame x forward, y left, z up):
       * the rail's deflection w solves the series balance of the support and the patches,
             k w + c w_dot = Sum_k [N_k cos(theta_k) + s F_e,k sin(theta_k)],
-            N_k = E* (max(h_k - H - w, 0) cos(theta_k) / kappa_k)^(3/2)          (Hertz),
+            N_k = E* (max(delta_k, 0) / kappa_k)^(3/2),
+            delta_k = (h_k - H - w) cos(theta_k) - Sum_j A_kj N_j
+        (Hertz, with the other patches' elastic interaction A_kj, `_interaction`),
         with w_dot from the patch heights' rates, weighted by the patches' loads, less the axle's
         (the patches' own approaches, tens of um against the support's mm, are left out of it);
         Newton's method on the highest patch's penetration, with the last step on the traced
@@ -668,8 +724,10 @@ def wheelset_patch_contact(
 
     creep0 = creepages(omega0)
 
+    interaction = _interaction(table.rail_bodies, x_c, y_c, rho, e_star)
+
     def vertical(q):
-        n, scaled = _normal_forces(q, excess, cos_t, pts.approach_factor, e_star)
+        n, scaled = _normal_forces(q, excess, cos_t, pts.approach_factor, e_star, interaction, pts.area_factor)
         f, _ = _tangential(n, scaled, creep0, pts, youngs_modulus, poisson_ratio, friction, creep_law, kalker)
         return jnp.sum(n * cos_t + side * f.lateral * sin_t, axis=-1)
 
@@ -697,7 +755,7 @@ def wheelset_patch_contact(
     q = jax.lax.stop_gradient(q)
     f, df = jax.jvp(residual, (q,), (jnp.ones_like(q),))
     q = q - f / jax.lax.stop_gradient(df)  # the implicit function's derivative
-    normal, scaled = _normal_forces(q, excess, cos_t, pts.approach_factor, e_star)
+    normal, scaled = _normal_forces(q, excess, cos_t, pts.approach_factor, e_star, interaction, pts.area_factor)
 
     if spin is None:  # torque-free axle under linear creep: Sum f11 r (V - Omega r - psi_dot y_c) = 0
         _, coeff = _tangential(normal, scaled, creep0, pts, youngs_modulus, poisson_ratio, friction, "linear", kalker)

@@ -282,6 +282,12 @@ class SectionPatchTable(eqx.Module):
         return (self.left, self.right)
 
     @property
+    def rail_bodies(self) -> tuple:
+        """The rail body of each patch (p = head x zone: its head's slot) for the patches'
+        elastic interaction (`_patches._interaction`): the zones of one head share a rail."""
+        return tuple(p // self.n_zones for p in range(self.n_patches))
+
+    @property
     def nbytes(self) -> int:
         """Bytes held by the node values of both sides."""
         return int(sum(s.values.size * s.values.dtype.itemsize for s in self.sides))
@@ -442,6 +448,10 @@ class BoundSectionTable(eqx.Module):
     @property
     def nominal_gauge(self) -> float:
         return self.table.nominal_gauge
+
+    @property
+    def rail_bodies(self) -> tuple:
+        return self.table.rail_bodies
 
     def __call__(self, d, phi, rates=None):
         """Patches (w, 2, P) at d, phi (w, 2) (m, rad; side axis last: 0 left, 1 right); with
