@@ -471,16 +471,15 @@ CREEP_LAWS = ("linear", "vermeulen_johnson", "polach", "fastsim")
 """Creep laws of the patches: Kalker's linear theory, its Vermeulen-Johnson saturation, Polach's
 method (`polach_creep_forces`, kA = kS = 1, constant friction) and Kalker's FASTSIM
 (`fastsim_creep_forces`, 20 x 20 strips), each with the patch's own ellipse."""
-_NEWTON_STEPS = 4
-"""Newton steps on the highest patch's penetration before the last, traced one. From the guess
-(the highest patch alone on the support): on 64 states of the coach (512 wheels, tread and
-flange contact, `benchmarks/multipoint_rhs.py`) the patches' normal forces are within 4e-16 of
-their wheel's total of 40 steps after 4 steps (2e-12 after 3, 1e-6 after 2). Three are not
-enough for the derivatives: at the tread and flange root sharing a wheel's load, the
-derivative with respect to Young's modulus then differs from central differences by 3e-5
-(tests/test_multipoint.py). A start solved for the highest patch alone (Newton's method on its
-cubic in sqrt(q)) halves only the first step's error: the two-patch wheels set the count. Each
-step is a few per cent of the multi-point tier's right-hand side."""
+_NEWTON_STEPS = 3
+"""Newton steps on the highest patch's penetration and the patches' approaches together
+(`_coupled`) before the last, traced one. From the start (the highest patch alone on the
+support), on the two-patch wheel of tests/test_multipoint.py's derivative check (the flange root
+and the tread sharing 104 kN): the loads agree with 40 steps' to 1e-8 N after 3 steps (1e-5 N
+after 2), and the derivatives of the accelerations with central differences to 1.2e-7 after 3
+or 4 (1.1e-4 after 2). Without the interaction, Newton on the penetration alone needed 4 for
+the derivative with respect to Young's modulus (3e-5 after 3); with it the approaches' step
+takes up the patches' load sharing, which had set that count."""
 
 
 def _once(tree):
@@ -494,15 +493,7 @@ def _once(tree):
     return jax.tree_util.tree_map(one, tree)
 
 
-INTERACTION_PASSES = 3
-"""Passes of the patches' elastic interaction (`_normal_forces`), each from the loads of the one
-before (the first from the loads without it). On A-2.2's y = 5 mm (flange root 8.2 kN and tread
-1.4 kN, 10 mm apart; without the interaction 7.9 and 1.76 kN) the tread's load after 1 / 2 / 3
-passes is 40 / 4.6 / 0.5 N off the converged one (1406.2 N, 6 passes): each pass cuts the error
-about tenfold (a patch's load sensitivity dN/d(delta) = 1.5 N / delta times A_kj)."""
-
-
-def _interaction(bodies, x_c, y_c, rho, e_star):
+def _interaction(bodies, x_c, y_c, rho, area, e_star):
     """Influence coefficients of a wheel's patches on one another, (..., P, P) (m/N, zero on the
     diagonal): the mean approach that patch j's load takes from patch k.
 
@@ -514,38 +505,66 @@ def _interaction(bodies, x_c, y_c, rho, e_star):
     rail, a wing rail and a nose: only the wheel couples them); p = (x_c, y_c, -rho) the patches'
     points in the wheelset frame. The term under the root is the patch's own size: at r = 0 it
     gives the approach at the centre of a Hertz pressure p0 (1 - r^2 / a^2)^(1/2) on a circle
-    of radius a, 3 N / (4 a E*) (Johnson sec. 3.4), so the coefficient stays finite where two patches meet.
-    bodies: the table's rail body of each patch (`rail_bodies`). Returns (|p_k - p_j|^2 with
-    the diagonal set to 1, c_kj / (pi E*) with the diagonal 0)."""
+    of radius a, 3 N / (4 a E*) (Johnson sec. 3.4), so the coefficient stays finite where two
+    patches meet; area: a_j b_j (m^2), the patches' areas at the normal-force solve's start
+    (it matters only where the patches are closer than their size).
+    bodies: the table's rail body of each patch (`rail_bodies`)."""
     pos = jnp.stack(jnp.broadcast_arrays(x_c, y_c, -rho), axis=-1)
     dist2 = jnp.sum((pos[..., :, None, :] - pos[..., None, :, :]) ** 2, axis=-1)
     b = np.asarray(bodies)
-    share = np.where(b[:, None] == b[None, :], 1.0, 0.5) * (1.0 - np.eye(b.size))
-    dist2 = jnp.where(share > 0, dist2, 1.0)  # no root of 0 on the diagonal (its derivative)
-    return dist2, jnp.asarray(share) / (jnp.pi * e_star)
+    share = np.where(b[:, None] == b[None, :], 1.0, 0.5) * (1.0 - np.eye(b.size)) / np.pi
+    r2 = jnp.where(share > 0, dist2 + (4.0 / (3.0 * np.pi)) ** 2 * area[..., None, :], 0.0)
+    # 0 where r vanishes: the diagonal, and an unloaded patch at another's place (the sections'
+    # absent heads), with no root of 0 in the derivative
+    inverse = jnp.where(r2 > 0, jax.lax.rsqrt(jnp.where(r2 > 0, r2, 1.0)), 0.0)
+    return jnp.asarray(share) * inverse / e_star
 
 
-def _normal_forces(q, excess, cos_angle, kappa, e_star, interaction=None, area_factor=None):
+def _normal_forces(q, excess, cos_angle, kappa, e_star):
     """Hertz normal force of each patch, N, at the highest patch's vertical penetration q (m):
-    patch k penetrates by q - excess_k, its approach is that times cos(angle_k), less the
-    approach that the other patches' loads take from it (`_interaction`; `INTERACTION_PASSES`
-    passes from the loads without it):
-        delta_k = (q - excess_k) cos(theta_k) - Sum_j A_kj N_j,   N_k = E* (delta_k / kappa_k)^(3/2).
-    Returns (N, (N / E*)^(2/3)); the second is delta / kappa, linear in the approach, so the
-    ellipse's size and the creep coefficients have finite derivatives where a patch opens."""
-    approach = jnp.maximum((q[..., None] - excess) * cos_angle, 0.0)
-    scaled = approach / kappa
-    if interaction is None:
-        return e_star * pow15(scaled), scaled
-    dist2, coefficient = interaction
-    for _ in range(INTERACTION_PASSES):
-        normal = e_star * pow15(scaled)
-        r2 = dist2 + (4.0 / (3.0 * jnp.pi)) ** 2 * (area_factor * scaled)[..., None, :]
-        # 0 where both vanish: an open patch (no load) at another's place (the sections' absent heads)
-        inverse = jnp.where(r2 > 0, jax.lax.rsqrt(jnp.where(r2 > 0, r2, 1.0)), 0.0)
-        taken = jnp.sum(coefficient * normal[..., None, :] * inverse, axis=-1)
-        scaled = jnp.maximum(approach - taken, 0.0) / kappa
+    patch k penetrates by q - excess_k, its approach is that times cos(angle_k). Returns
+    (N, (N / E*)^(2/3)); the second is delta / kappa, linear in the approach, so the ellipse's
+    size and the creep coefficients have finite derivatives where a patch opens. Without the
+    patches' interaction (`_coupled`)."""
+    scaled = jnp.maximum((q[..., None] - excess) * cos_angle, 0.0) / kappa
     return e_star * pow15(scaled), scaled
+
+
+def _coupled(start, scaled, interaction, slope=None):
+    """One Newton step on the patches' approaches with their elastic interaction (`_interaction`).
+
+    In units of each patch's approach over its kappa_k, s_k = delta_k / kappa_k (so that
+    N_k = E* s_k^(3/2)), the balance of a wheel's patches at a given penetration is
+        F_k(s) = s_k - max(s0_k - Sum_j T_kj s_j^(3/2), 0) = 0,   T_kj = A_kj E* / kappa_k,
+    s0 the approaches without the interaction (`_normal_forces`). The step from `scaled` solves
+    M ds = -F with M_kj = delta_kj + [patch k loaded] T_kj 1.5 s_j^(1/2), by Gaussian elimination
+    (P is a few: unrolled). slope: M, where already formed (held fixed: the step from a converged
+    s is then the implicit function's derivative). Returns (s, M)."""
+    taken = jnp.sum(interaction * pow15(scaled)[..., None, :], axis=-1)
+    loaded = start - taken > 0
+    residual = scaled - jnp.maximum(start - taken, 0.0)
+    if slope is None:
+        eye = jnp.eye(scaled.shape[-1])
+        slope = eye + jnp.where(loaded[..., :, None], interaction * 1.5 * jnp.sqrt(scaled)[..., None, :], 0.0)
+    return jnp.maximum(scaled - _solve_small(slope, residual), 0.0), slope
+
+
+def _solve_small(m, b):
+    """x with m x = b for a batch of small matrices m (..., P, P), b (..., P): Gaussian
+    elimination unrolled over the static P, no pivoting (m is I plus an interaction whose rows
+    sum below 1 wherever the patches' areas are small against their distance)."""
+    n = b.shape[-1]
+    a = [[m[..., i, j] for j in range(n)] for i in range(n)]
+    r = [b[..., i] for i in range(n)]
+    for k in range(n):
+        for i in range(k + 1, n):
+            f = a[i][k] / a[k][k]
+            a[i] = [a[i][j] - f * a[k][j] for j in range(n)]
+            r[i] = r[i] - f * r[k]
+    x = [None] * n
+    for i in reversed(range(n)):
+        x[i] = (r[i] - sum((a[i][j] * x[j] for j in range(i + 1, n)), jnp.zeros_like(r[i]))) / a[i][i]
+    return jnp.stack(x, axis=-1)
 
 
 def _tangential(normal, scaled, creep, patches, youngs_modulus, poisson_ratio, friction, law, kalker=None):
@@ -654,8 +673,9 @@ def wheelset_patch_contact(
         (Hertz, with the other patches' elastic interaction A_kj, `_interaction`),
         with w_dot from the patch heights' rates, weighted by the patches' loads, less the axle's
         (the patches' own approaches, tens of um against the support's mm, are left out of it);
-        Newton's method on the highest patch's penetration, with the last step on the traced
-        values so the derivatives are those of the implicit solution;
+        Newton's method on the highest patch's penetration and the patches' approaches together
+        (`_coupled`), with the last step on the traced values so the derivatives are those of
+        the implicit solution;
       * creepages in each patch's own plane (axes x, e = (0, cos theta, s sin theta),
         n = (0, -s sin theta, cos theta)), from the wheel's material velocity at the patch, the
         rail at rest: v = v_centre + Omega x r, the axle spinning at Omega about its yawed and
@@ -724,12 +744,13 @@ def wheelset_patch_contact(
 
     creep0 = creepages(omega0)
 
-    interaction = _interaction(table.rail_bodies, x_c, y_c, rho, e_star)
-
-    def vertical(q):
-        n, scaled = _normal_forces(q, excess, cos_t, pts.approach_factor, e_star, interaction, pts.area_factor)
+    def vertical(scaled):
+        n = e_star * pow15(scaled)
         f, _ = _tangential(n, scaled, creep0, pts, youngs_modulus, poisson_ratio, friction, creep_law, kalker)
         return jnp.sum(n * cos_t + side * f.lateral * sin_t, axis=-1)
+
+    def uncoupled(q):  # s0: the patches' approaches over kappa without their interaction
+        return _normal_forces(q, excess, cos_t, pts.approach_factor, e_star)[1]
 
     # the support's deflection rate: the heights' rates weighted by the patches' loads at the guess
     k = stiffness
@@ -741,21 +762,43 @@ def wheelset_patch_contact(
     load_w = c_hertz * pow15(jnp.maximum(guess[..., None] - excess, 0.0)) + jnp.where(excess <= 0.0, 1e-30, 0.0)
     w_rate = jnp.sum(load_w * height_rate_k, axis=-1) / jnp.sum(load_w, axis=-1) - height_rate
     a_track = a_static + damping * w_rate / k  # k (a_track - q) = Sum vertical(q)
+    q0 = jnp.minimum(guess, jnp.maximum(a_track, 0.0))  # the start: the highest patch alone on the support
+    # the patches' elastic interaction, its regularising areas those at the start, in units of
+    # the patches' scaled approaches: T_kj = A_kj E* / kappa_k (`_coupled`)
+    interaction = _interaction(table.rail_bodies, x_c, y_c, rho, pts.area_factor * uncoupled(q0), e_star)
+    interaction = interaction * (e_star / pts.approach_factor)[..., :, None]
 
-    def residual(q):
-        return k * (a_track - q) - vertical(q)
+    def residual(q, scaled):
+        return k * (a_track - q) - vertical(scaled)
 
-    q = jax.lax.stop_gradient(jnp.minimum(guess, jnp.maximum(a_track, 0.0)))
-    q = jnp.where(a_track <= 0, jax.lax.stop_gradient(a_track), q)
-    def newton(_, q):
-        f, df = jax.jvp(residual, (q,), (jnp.ones_like(q),))
-        return q - f / df
+    def newton(_, q_s):
+        # Newton's method on the penetration q and the approaches s together: s by its Newton
+        # step from the last one (slope held) as a function of q, and q's step on that
+        q, s = q_s
+        slope = _coupled(uncoupled(q), s, interaction)[1]
 
-    q = jax.lax.fori_loop(0, _NEWTON_STEPS, newton, jax.lax.stop_gradient(q))
-    q = jax.lax.stop_gradient(q)
-    f, df = jax.jvp(residual, (q,), (jnp.ones_like(q),))
+        def step(x):
+            return _coupled(uncoupled(x), s, interaction, slope)[0]
+
+        f, df = jax.jvp(lambda x: residual(x, step(x)), (q,), (jnp.ones_like(q),))
+        q = q - f / df
+        return q, step(q)
+
+    q = jnp.where(a_track <= 0, a_track, q0)
+    q, s = jax.lax.fori_loop(0, _NEWTON_STEPS, newton, jax.lax.stop_gradient((q, uncoupled(q))))
+    q, s = jax.lax.stop_gradient((q, s))
+    # the last, traced, step: the approaches by a Newton step from the converged ones with the
+    # slope held (the implicit function's derivative of the patches' balance), the penetration
+    # by a Newton step on the support's balance with the slope held (the implicit derivative of that)
+    slope = jax.lax.stop_gradient(_coupled(uncoupled(q), s, interaction)[1])
+
+    def approaches(x):
+        return _coupled(uncoupled(x), s, interaction, slope)[0]
+
+    f, df = jax.jvp(lambda x: residual(x, approaches(x)), (q,), (jnp.ones_like(q),))
     q = q - f / jax.lax.stop_gradient(df)  # the implicit function's derivative
-    normal, scaled = _normal_forces(q, excess, cos_t, pts.approach_factor, e_star, interaction, pts.area_factor)
+    scaled = approaches(q)
+    normal = e_star * pow15(scaled)
 
     if spin is None:  # torque-free axle under linear creep: Sum f11 r (V - Omega r - psi_dot y_c) = 0
         _, coeff = _tangential(normal, scaled, creep0, pts, youngs_modulus, poisson_ratio, friction, "linear", kalker)
