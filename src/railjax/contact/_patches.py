@@ -773,31 +773,36 @@ def wheelset_patch_contact(
 
     def newton(_, q_s):
         # Newton's method on the penetration q and the approaches s together: s by its Newton
-        # step from the last one (slope held) as a function of q, and q's step on that
+        # step from the last one (slope held) as a function of q, q's step on that, and s moved
+        # along its tangent by q's step
         q, s = q_s
         slope = _coupled(uncoupled(q), s, interaction)[1]
 
-        def step(x):
-            return _coupled(uncoupled(x), s, interaction, slope)[0]
+        def both(x):
+            sx = _coupled(uncoupled(x), s, interaction, slope)[0]
+            return residual(x, sx), sx
 
-        f, df = jax.jvp(lambda x: residual(x, step(x)), (q,), (jnp.ones_like(q),))
-        q = q - f / df
-        return q, step(q)
+        (f, sx), (df, dsx) = jax.jvp(both, (q,), (jnp.ones_like(q),))
+        dq = -f / df
+        return q + dq, jnp.maximum(sx + dsx * dq[..., None], 0.0)
 
     q = jnp.where(a_track <= 0, a_track, q0)
     q, s = jax.lax.fori_loop(0, _NEWTON_STEPS, newton, jax.lax.stop_gradient((q, uncoupled(q))))
     q, s = jax.lax.stop_gradient((q, s))
     # the last, traced, step: the approaches by a Newton step from the converged ones with the
     # slope held (the implicit function's derivative of the patches' balance), the penetration
-    # by a Newton step on the support's balance with the slope held (the implicit derivative of that)
+    # by a Newton step on the support's balance with the slope held (the implicit derivative of
+    # that), and the approaches moved along their tangent by it
     slope = jax.lax.stop_gradient(_coupled(uncoupled(q), s, interaction)[1])
 
-    def approaches(x):
-        return _coupled(uncoupled(x), s, interaction, slope)[0]
+    def both(x):
+        sx = _coupled(uncoupled(x), s, interaction, slope)[0]
+        return residual(x, sx), sx
 
-    f, df = jax.jvp(lambda x: residual(x, approaches(x)), (q,), (jnp.ones_like(q),))
-    q = q - f / jax.lax.stop_gradient(df)  # the implicit function's derivative
-    scaled = approaches(q)
+    (f, sx), (df, dsx) = jax.jvp(both, (q,), (jnp.ones_like(q),))
+    dq = -f / jax.lax.stop_gradient(df)  # the implicit function's derivative
+    q = q + dq
+    scaled = jnp.maximum(sx + jax.lax.stop_gradient(dsx) * dq[..., None], 0.0)
     normal = e_star * pow15(scaled)
 
     if spin is None:  # torque-free axle under linear creep: Sum f11 r (V - Omega r - psi_dot y_c) = 0
