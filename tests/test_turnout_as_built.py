@@ -98,7 +98,12 @@ def test_public_path_equals_the_direct_sections_contact(panel):
     def evaluate(d, t, y):
         m, r = d.side_margins_and_rates(t, y)
         jvp = jax.jvp(lambda tt, q: d.side_margins(tt, q), (t, y[:n]), (jnp.ones(()), y[n:2 * n]))
-        return d(t, y), d.model.side_margins(d, t, y[:n]), jvp, m, r
+        x_ws = d.position_at(t) + d.body_x_offsets()[lay.wheelsets]
+        tp = d.track.at(x_ws)
+        onset, check = d.model.side_limits(d, tp, x_ws)  # the sections' limits along x, not the Track's
+        u = y[np.array([lay.dof_index(lay.bodies[w].name, "y") for w in lay.wheelsets])] - tp.alignment
+        own = jnp.stack([onset[:, 0] - u, check[:, 0] - u, onset[:, 1] + u, check[:, 1] + u], axis=-1)
+        return d(t, y), own, jvp, m, r
 
     t = jnp.asarray(0.004)
     rhs, own, (margins, slope), m, r = evaluate(pub, t, y)

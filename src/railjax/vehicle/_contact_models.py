@@ -92,7 +92,20 @@ def _check_rail_springs(dyn, u, ud, clearance):
     return jnp.stack([fl.left, fl.right], axis=-1)
 
 
-class _RigidContact(eqx.Module):
+class _Limits(eqx.Module):
+    """Omega's side limits of a tier whose two-point onset depends on the gauge (and the rail
+    inclination) only: the onset and the Track's check-rail play."""
+
+    def side_limits(self, dyn, tp, x, gauge=None, track_check=None, inclination=None):
+        """(two-point onset, check-rail play), each (w, 2) m, at the wheelsets' track positions x
+        (m, (w,); unused here): the limits of Omega's four side margins
+        (`VehicleDynamics.side_margins`: onset_l - u, c_l - u, onset_r + u, c_r + u), at the
+        given gauge, check-rail play and inclination (None: the track's at tp)."""
+        check = tp.check_clearance if track_check is None else track_check
+        return self.two_point_onset(dyn, tp, gauge, inclination), check
+
+
+class _RigidContact(_Limits):
     """One rigid contact point per wheel (the conical and profile tiers): the wheelset's roll
     and rise follow the contact geometry, its wheel loads two rail springs (`rail_spring_loads`)."""
 
@@ -210,7 +223,7 @@ class ConicalContact(_RigidContact):
         return jnp.minimum(self.two_point_onset(dyn, tp), tp.check_clearance)
 
 
-class _ProfileOnset(eqx.Module):
+class _ProfileOnset(_Limits):
     """The two-point onset of real profiles at the local gauge (profile and multi-point tiers)."""
 
     profile: ProfileGeometry

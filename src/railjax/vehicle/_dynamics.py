@@ -235,10 +235,10 @@ class VehicleDynamics(eqx.Module):
         (`ContactState.margin`), so its minimum over a crossing can be refined between saved
         instants (`railjax.stability.refined_minimum`).
         """
-        if getattr(self.model, "onset_along_x", False):  # the limits vary along x with the rails' sections
-            return self.model.side_margins(self, t, q)
-        tp = self.track.at(self.position_at(t) + self.body_x_offsets()[self.layout.wheelsets])
-        return _sides(self.model.two_point_onset(self, tp), tp.check_clearance, q[self._wheelset_lateral_dofs()] - tp.alignment)
+        x_ws = self.position_at(t) + self.body_x_offsets()[self.layout.wheelsets]
+        tp = self.track.at(x_ws)
+        onset, check = self.model.side_limits(self, tp, x_ws)  # the tier's (along x on the sections)
+        return _sides(onset, check, q[self._wheelset_lateral_dofs()] - tp.alignment)
 
     def side_margins_and_rates(self, t, y) -> tuple[Float[Array, "w 4"], Float[Array, "w 4"]]:
         """`side_margins` at time t (s) and state y = (q, dq/dt), and their time derivatives (m/s):
@@ -260,24 +260,22 @@ class VehicleDynamics(eqx.Module):
         tp = self.track.limits_at(x_ws)
         u = y[lateral] - tp.alignment
         ud = y[n + lateral] - V * tp.alignment_slope
-        if getattr(self.model, "onset_along_x", False):
-            # the sections' onset and check rails along x: d/dt = V d/dx (with the gauge's and the
-            # Track's check clearances' rates)
-            limits = lambda x, g, c: self.model.side_limits(self, tp, x, gauge=g, track_check=c)  # noqa: E731
-            (onset, check), (onset_rate, check_rate) = jax.jvp(
-                limits, (x_ws, tp.gauge, tp.check_clearance),
-                (jnp.broadcast_to(V, x_ws.shape), V * tp.gauge_slope, V * tp.check_clearance_slope))
-            return _sides(onset, check, u), _sides(onset_rate, check_rate, ud)
+        # the tier's limits (the onset at the local gauge and inclination, or along x on the
+        # sections) and their rates: d/dt = V d/dx along x, the gauge's, the check clearances'
+        # and the inclination's
         incl = self.model.inclination(tp)
-        onset_at = self.model.two_point_onset
-        if incl is None:
-            onset, onset_rate = jax.jvp(lambda g: onset_at(self, tp, gauge=g), (tp.gauge,), (V * tp.gauge_slope,))
-        else:
-            onset, onset_rate = jax.jvp(lambda g, i: onset_at(self, tp, gauge=g, inclination=i), (tp.gauge, incl),
-                                        (V * tp.gauge_slope, V * tp.inclination_slope))
+        primals = [x_ws, tp.gauge, tp.check_clearance]
+        tangents = [jnp.broadcast_to(V, x_ws.shape), V * tp.gauge_slope, V * tp.check_clearance_slope]
+        if incl is not None:
+            primals.append(incl)
+            tangents.append(V * tp.inclination_slope)
+
+        def limits(x, g, c, *i):
+            return self.model.side_limits(self, tp, x, gauge=g, track_check=c, inclination=i[0] if i else None)
+
+        (onset, check), (onset_rate, check_rate) = jax.jvp(limits, tuple(primals), tuple(tangents))
         # the margins are linear in (onset, check clearance, u): their rates are the same combination of the rates
-        return (_sides(onset, tp.check_clearance, u),
-                _sides(onset_rate, V * tp.check_clearance_slope, ud))
+        return _sides(onset, check, u), _sides(onset_rate, check_rate, ud)
 
     def _wheelset_lateral_dofs(self) -> np.ndarray:
         """Index in q of each wheelset's lateral displacement (static)."""

@@ -65,7 +65,6 @@ class SectionsContact(eqx.Module):
     name: ClassVar[str] = "sections"
     roll_is_dof: ClassVar[bool] = True
     profile: ClassVar[None] = None
-    onset_along_x: ClassVar[bool] = True
 
     def inclination(self, tp):
         """None: the sections carry their own rail inclination."""
@@ -106,20 +105,12 @@ class SectionsContact(eqx.Module):
         sections = jnp.stack([c[..., 1] - half, c[..., 0] - half], axis=-1)  # right-side rail -> play to the left
         return jnp.minimum(track_check, sections)
 
-    def side_limits(self, dyn, tp, x, gauge=None, track_check=None):
+    def side_limits(self, dyn, tp, x, gauge=None, track_check=None, inclination=None):
         """(two-point onset, check-rail play), each (w, 2) m, at the wheelsets' track positions x:
         the limits of Omega's four side margins (`VehicleDynamics.side_margins`: onset_l - u,
-        c_l - u, onset_r + u, c_r + u)."""
+        c_l - u, onset_r + u, c_r + u), read along x (the sections carry their own inclination:
+        `inclination` is not used)."""
         return (self.two_point_onset(dyn, tp, gauge, x=x), self.check_clearance(dyn, tp, x, gauge, track_check))
-
-    def side_margins(self, dyn, t, q) -> Float[Array, "w 4"]:
-        """Each wheelset's four side margins (m, `VehicleDynamics.side_margins`'s order) at time t
-        and positions q, the onset and the check rails' play read along x."""
-        x_ws = tp_x(dyn, t)
-        tp = dyn.track.at(x_ws)
-        u = q[dyn._wheelset_lateral_dofs()] - tp.alignment
-        onset, check = self.side_limits(dyn, tp, x_ws)
-        return jnp.stack([onset[:, 0] - u, check[:, 0] - u, onset[:, 1] + u, check[:, 1] + u], axis=-1)
 
     def wheel_forces(self, dyn, t, tp, pose, rate, wrench, geometry, u, ud, psi_rel, support) -> WheelForces:
         v = dyn.vehicle
