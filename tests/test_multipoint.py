@@ -146,6 +146,20 @@ def test_a22_fastsim_holds_the_benchmark_tolerance_on_all_42_wheels(a22_fastsim)
     assert np.max(flange[:, :2]) < 0.11
 
 
+def test_the_interactions_small_systems_against_numpy():
+    """The unrolled elimination of the patches' interaction (`_patches._solve_small`) against
+    LAPACK's (numpy.linalg.solve) on a batch of the systems it meets: the identity plus
+    off-diagonal couplings summing to at most 0.6 per row, P = 2 (a plain rail's tread and flange) and 6."""
+    from railjax.contact._patches import _solve_small
+
+    rng = np.random.default_rng(0)
+    for p in (2, 6):
+        m = np.eye(p) + rng.uniform(0.0, 0.6 / (p - 1), (50, p, p)) * (1 - np.eye(p))
+        b = rng.normal(size=(50, p))
+        np.testing.assert_allclose(np.asarray(_solve_small(jnp.asarray(m), jnp.asarray(b))),
+                                   np.linalg.solve(m, b[..., None])[..., 0], rtol=1e-12, atol=1e-12)
+
+
 # --------------------------------------------------------------------------------------------
 # the tier in the equations of motion
 # --------------------------------------------------------------------------------------------

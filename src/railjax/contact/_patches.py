@@ -551,8 +551,9 @@ def _coupled(start, scaled, interaction, slope=None):
 
 def _solve_small(m, b):
     """x with m x = b for a batch of small matrices m (..., P, P), b (..., P): Gaussian
-    elimination unrolled over the static P, no pivoting (m is I plus an interaction whose rows
-    sum below 1 wherever the patches' areas are small against their distance)."""
+    elimination unrolled over the static P, no pivoting: m's diagonal is 1 and its other entries
+    are the coupling of one patch's load to another's approach, small where the patches are
+    apart (tests/test_multipoint.py holds it against numpy.linalg.solve)."""
     n = b.shape[-1]
     a = [[m[..., i, j] for j in range(n)] for i in range(n)]
     r = [b[..., i] for i in range(n)]
