@@ -2,7 +2,8 @@
 
 Usage: python benchmarks/memory.py [--quick] [--ns 256 1024 4096] [--batch 256] [--speed-kmh 300]
        [--rtol R] [--keep-traces] [--contact profile|conical|multipoint]
-       [--track-model winkler|moving-mass|beam] [--track-option KEY=VALUE ...] [--json OUT.json]
+       [--track-model winkler|moving-mass|beam] [--track-option KEY=VALUE ...] [--rails default]
+       [--json OUT.json]
 
 Each n runs `railjax.monte_carlo(vehicle, turnout, [V], n, key, batch_size=batch,
 keep_traces=False, progress=False, contact=..., track_model=...)` (default: the profile tier at
@@ -15,6 +16,10 @@ With chunking the kernel's memory is set by the batch size; only the per-realisa
 (`benchmarks/contact_tiers.py`, `monte_carlo_runs_tier`), the chunks run through
 contact_tiers.py's copy of its kernel, `batch` realisations at a time (no traces kept), at the
 profile tier's calibrated gauge std.
+
+--rails default: the multi-point tier on the default turnout as built (`rails="default"` on
+`Turnout.default(as_built=True)`: the patches on the rails' cross-sections along x), its table
+built once per run before the Monte Carlo.
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ from _bench import machine, print_table, run_child, write_json  # noqa: E402
 
 
 def child(n: int, batch: int, speed_kmh: float, rtol: float | None, keep_traces: bool, contact: str,
-          track_model: str = "winkler", track_options: dict | None = None) -> dict:
+          track_model: str = "winkler", track_options: dict | None = None, rails: str | None = None) -> dict:
     import jax
 
     import railjax
@@ -45,6 +50,13 @@ def child(n: int, batch: int, speed_kmh: float, rtol: float | None, keep_traces:
 
     if track_model != "winkler" and contact != "multipoint":
         raise SystemExit(f"--track-model {track_model} needs --contact multipoint")
+    if rails is not None:
+        if contact != "multipoint":
+            raise SystemExit(f"--rails {rails} needs --contact multipoint")
+        from railjax.vehicle._section_contact import resolve_rails
+
+        turnout = railjax.Turnout.default(as_built=True)
+        rails = resolve_rails(rails, vehicle)  # built before the Monte Carlo, as `railjax sts` does
     if contact == "multipoint" and not contact_tiers.monte_carlo_runs_tier():
         if rtol is not None or keep_traces:
             raise SystemExit("--rtol and --keep-traces are not supported on the multipoint kernel path")
@@ -65,7 +77,7 @@ def child(n: int, batch: int, speed_kmh: float, rtol: float | None, keep_traces:
     res = railjax.monte_carlo(vehicle, turnout, [railjax.kmh_to_ms(speed_kmh)], n, jax.random.key(0), batch_size=batch,
                               keep_traces=keep_traces, progress=False, options=options, contact=contact,
                               generator=railjax.IndependentNormalGauge(std=std), track_model=track_model,
-                              track_options=track_options or None)
+                              track_options=track_options or None, **({} if rails is None else {"rails": rails}))
     wall = time.perf_counter() - t0
     return dict(n=n, batch=batch, wall_s=wall, per_crossing_ms=1e3 * wall / n, p_stable=float(res.p_stable[0]),
                 failures=int(res.failures[0]), rss_before_mb=rss0 / 1024.0,
@@ -86,6 +98,8 @@ def main():
                    help="the track under the wheels (default: winkler; the others need --contact multipoint)")
     p.add_argument("--track-option", action="append", default=[], metavar="KEY=VALUE",
                    help="an option of the track model's build, a number (e.g. cutoff_hz=1500 for the beam)")
+    p.add_argument("--rails", choices=("default",), default=None,
+                   help="the multi-point tier on the default turnout as built (its cross-sections)")
     p.add_argument("--json", default=None)
     p.add_argument("--child", type=int, default=None, help=argparse.SUPPRESS)
     args = p.parse_args()
@@ -99,14 +113,16 @@ def main():
         track_options[key] = float(value)
     if args.child is not None:
         print("RESULT " + json.dumps(child(args.child, batch, args.speed_kmh, args.rtol, args.keep_traces, args.contact,
-                                           args.track_model, track_options)))
+                                           args.track_model, track_options, args.rails)))
         return
     print(f"peak memory of monte_carlo against n: batch {batch}, {args.speed_kmh:g} km/h, {args.contact} tier, "
-          f"keep_traces={args.keep_traces}, track model {args.track_model} {track_options or ''}")
+          f"keep_traces={args.keep_traces}, track model {args.track_model} {track_options or ''}"
+          f"{', rails ' + args.rails if args.rails else ''}")
     rows = []
     for n in ns:
         cmd = [sys.executable, os.path.abspath(__file__), "--child", str(n), "--batch", str(batch), "--speed-kmh", str(args.speed_kmh),
                "--contact", args.contact, "--track-model", args.track_model]
+        cmd += ["--rails", args.rails] if args.rails else []
         cmd += [f"--track-option={item}" for item in args.track_option]
         cmd += (["--rtol", str(args.rtol)] if args.rtol else []) + (["--keep-traces"] if args.keep_traces else [])
         res = run_child(cmd, f"n = {n}")
@@ -121,7 +137,7 @@ def main():
               f"({growth / rows[0]['peak_rss_mb'] * 100:+.1f} %)")
     write_json(args.json, dict(machine=machine(), batch=batch, speed_kmh=args.speed_kmh, rtol=args.rtol,
                                keep_traces=args.keep_traces, contact=args.contact, track_model=args.track_model,
-                               track_options=track_options, rows=rows))
+                               track_options=track_options, rails=args.rails, rows=rows))
 
 
 if __name__ == "__main__":
