@@ -473,11 +473,11 @@ method (`polach_creep_forces`, kA = kS = 1, constant friction) and Kalker's FAST
 (`fastsim_creep_forces`, 20 x 20 strips), each with the patch's own ellipse."""
 _NEWTON_STEPS = 3
 """Newton steps on the highest patch's penetration and the patches' approaches together
-(`_coupled`) before the last, traced one. From the start (the highest patch alone on the
+(`_coupled_step`) before the last, traced one. From the start (the highest patch alone on the
 support), on the two-patch wheel of tests/test_multipoint.py's derivative check (the flange root
 and the tread sharing 104 kN): the loads agree with 40 steps' to 1e-8 N after 3 steps (1e-5 N
 after 2), and the derivatives of the accelerations with central differences to 1.2e-7 after 3
-or 4 (1.1e-4 after 2). Without the interaction, Newton on the penetration alone needed 4 for
+or 4 (the normal load's derivative along u 5e-6 off after 2). Without the interaction, Newton on the penetration alone needed 4 for
 the derivative with respect to Young's modulus (3e-5 after 3); with it the approaches' step
 takes up the patches' load sharing, which had set that count."""
 
@@ -520,33 +520,38 @@ def _interaction(bodies, x_c, y_c, rho, area, e_star):
     return jnp.asarray(share) * inverse / e_star
 
 
-def _normal_forces(q, excess, cos_angle, kappa, e_star):
-    """Hertz normal force of each patch, N, at the highest patch's vertical penetration q (m):
-    patch k penetrates by q - excess_k, its approach is that times cos(angle_k). Returns
-    (N, (N / E*)^(2/3)); the second is delta / kappa, linear in the approach, so the ellipse's
-    size and the creep coefficients have finite derivatives where a patch opens. Without the
-    patches' interaction (`_coupled`)."""
-    scaled = jnp.maximum((q[..., None] - excess) * cos_angle, 0.0) / kappa
-    return e_star * pow15(scaled), scaled
+def _approaches(q, excess, cos_angle, kappa):
+    """Each patch's approach over its kappa_k, s0_k = delta_k / kappa_k (so that its Hertz normal
+    force is N_k = E* s0_k^(3/2)), at the highest patch's vertical penetration q (m), without the
+    patches' interaction (`_coupled_step`): patch k penetrates by q - excess_k, its approach is
+    that times cos(angle_k). s is linear in the approach, so the ellipse's size and the creep
+    coefficients have finite derivatives where a patch opens."""
+    return jnp.maximum((q[..., None] - excess) * cos_angle, 0.0) / kappa
 
 
-def _coupled(start, scaled, interaction, slope=None):
-    """One Newton step on the patches' approaches with their elastic interaction (`_interaction`).
+def _coupled_residual(start, scaled, interaction):
+    """The balance of a wheel's patches with their elastic interaction (`_interaction`), in units
+    of each patch's approach over its kappa_k, s_k = delta_k / kappa_k (N_k = E* s_k^(3/2)):
+        F_k(s) = s_k - max(s0_k - Sum_j T_kj s_j^(3/2), 0),   T_kj = A_kj E* / kappa_k,
+    s0 = `start` the approaches without the interaction (`_approaches`). Returns (F, whether
+    patch k is loaded)."""
+    free = start - jnp.sum(interaction * pow15(scaled)[..., None, :], axis=-1)
+    return scaled - jnp.maximum(free, 0.0), free > 0
 
-    In units of each patch's approach over its kappa_k, s_k = delta_k / kappa_k (so that
-    N_k = E* s_k^(3/2)), the balance of a wheel's patches at a given penetration is
-        F_k(s) = s_k - max(s0_k - Sum_j T_kj s_j^(3/2), 0) = 0,   T_kj = A_kj E* / kappa_k,
-    s0 the approaches without the interaction (`_normal_forces`). The step from `scaled` solves
-    M ds = -F with M_kj = delta_kj + [patch k loaded] T_kj 1.5 s_j^(1/2), by Gaussian elimination
-    (P is a few: unrolled). slope: M, where already formed (held fixed: the step from a converged
-    s is then the implicit function's derivative). Returns (s, M)."""
-    taken = jnp.sum(interaction * pow15(scaled)[..., None, :], axis=-1)
-    loaded = start - taken > 0
-    residual = scaled - jnp.maximum(start - taken, 0.0)
-    if slope is None:
-        eye = jnp.eye(scaled.shape[-1])
-        slope = eye + jnp.where(loaded[..., :, None], interaction * 1.5 * jnp.sqrt(scaled)[..., None, :], 0.0)
-    return jnp.maximum(scaled - _solve_small(slope, residual), 0.0), slope
+
+def _coupled_slope(start, scaled, interaction):
+    """dF/ds of `_coupled_residual`: M_kj = delta_kj + [patch k loaded] T_kj 1.5 s_j^(1/2)."""
+    loaded = _coupled_residual(start, scaled, interaction)[1]
+    eye = jnp.eye(scaled.shape[-1])
+    return eye + jnp.where(loaded[..., :, None], interaction * 1.5 * jnp.sqrt(scaled)[..., None, :], 0.0)
+
+
+def _coupled_step(start, scaled, interaction, slope):
+    """One Newton step on the patches' approaches from `scaled`, M ds = -F (`_coupled_residual`)
+    with the slope M given (`_coupled_slope`; held fixed, the step from a converged s is the
+    implicit function's derivative), by Gaussian elimination (P is a few: unrolled)."""
+    residual = _coupled_residual(start, scaled, interaction)[0]
+    return jnp.maximum(scaled - _solve_small(slope, residual), 0.0)
 
 
 def _solve_small(m, b):
@@ -675,7 +680,7 @@ def wheelset_patch_contact(
         with w_dot from the patch heights' rates, weighted by the patches' loads, less the axle's
         (the patches' own approaches, tens of um against the support's mm, are left out of it);
         Newton's method on the highest patch's penetration and the patches' approaches together
-        (`_coupled`), with the last step on the traced values so the derivatives are those of
+        (`_coupled_step`), with the last step on the traced values so the derivatives are those of
         the implicit solution;
       * creepages in each patch's own plane (axes x, e = (0, cos theta, s sin theta),
         n = (0, -s sin theta, cos theta)), from the wheel's material velocity at the patch, the
@@ -751,7 +756,7 @@ def wheelset_patch_contact(
         return jnp.sum(n * cos_t + side * f.lateral * sin_t, axis=-1)
 
     def uncoupled(q):  # s0: the patches' approaches over kappa without their interaction
-        return _normal_forces(q, excess, cos_t, pts.approach_factor, e_star)[1]
+        return _approaches(q, excess, cos_t, pts.approach_factor)
 
     # the support's deflection rate: the heights' rates weighted by the patches' loads at the guess
     k = stiffness
@@ -765,43 +770,35 @@ def wheelset_patch_contact(
     a_track = a_static + damping * w_rate / k  # k (a_track - q) = Sum vertical(q)
     q0 = jnp.minimum(guess, jnp.maximum(a_track, 0.0))  # the start: the highest patch alone on the support
     # the patches' elastic interaction, its regularising areas those at the start, in units of
-    # the patches' scaled approaches: T_kj = A_kj E* / kappa_k (`_coupled`)
+    # the patches' scaled approaches: T_kj = A_kj E* / kappa_k (`_coupled_residual`)
     interaction = _interaction(table.rail_bodies, x_c, y_c, rho, pts.area_factor * uncoupled(q0), e_star)
     interaction = interaction * (e_star / pts.approach_factor)[..., :, None]
 
-    def residual(q, scaled):
-        return k * (a_track - q) - vertical(scaled)
-
-    def newton(_, q_s):
-        # Newton's method on the penetration q and the approaches s together: s by its Newton
-        # step from the last one (slope held) as a function of q, q's step on that, and s moved
-        # along its tangent by q's step
-        q, s = q_s
-        slope = _coupled(uncoupled(q), s, interaction)[1]
-
+    def linearised(q, s, slope):
+        # the support's balance at q with the approaches a Newton step from s as functions of q
+        # (slope held), and its derivative along q: (f, df/dq, s(q), ds/dq)
         def both(x):
-            sx = _coupled(uncoupled(x), s, interaction, slope)[0]
-            return residual(x, sx), sx
+            sx = _coupled_step(uncoupled(x), s, interaction, slope)
+            return k * (a_track - x) - vertical(sx), sx
 
         (f, sx), (df, dsx) = jax.jvp(both, (q,), (jnp.ones_like(q),))
+        return f, df, sx, dsx
+
+    def newton(_, q_s):
+        # Newton's method on the penetration q and the approaches s together: q's step on the
+        # balance, and s moved along its tangent by it
+        q, s = q_s
+        f, df, sx, dsx = linearised(q, s, _coupled_slope(uncoupled(q), s, interaction))
         dq = -f / df
         return q + dq, jnp.maximum(sx + dsx * dq[..., None], 0.0)
 
     q = jnp.where(a_track <= 0, a_track, q0)
     q, s = jax.lax.fori_loop(0, _NEWTON_STEPS, newton, jax.lax.stop_gradient((q, uncoupled(q))))
     q, s = jax.lax.stop_gradient((q, s))
-    # the last, traced, step: the approaches by a Newton step from the converged ones with the
-    # slope held (the implicit function's derivative of the patches' balance), the penetration
-    # by a Newton step on the support's balance with the slope held (the implicit derivative of
-    # that), and the approaches moved along their tangent by it
-    slope = jax.lax.stop_gradient(_coupled(uncoupled(q), s, interaction)[1])
-
-    def both(x):
-        sx = _coupled(uncoupled(x), s, interaction, slope)[0]
-        return residual(x, sx), sx
-
-    (f, sx), (df, dsx) = jax.jvp(both, (q,), (jnp.ones_like(q),))
-    dq = -f / jax.lax.stop_gradient(df)  # the implicit function's derivative
+    # the last, traced, step with both slopes held: the derivatives are those of the implicit
+    # solution of the support's and the patches' balances
+    f, df, sx, dsx = linearised(q, s, jax.lax.stop_gradient(_coupled_slope(uncoupled(q), s, interaction)))
+    dq = -f / jax.lax.stop_gradient(df)
     q = q + dq
     scaled = jnp.maximum(sx + jax.lax.stop_gradient(dsx) * dq[..., None], 0.0)
     normal = e_star * pow15(scaled)
