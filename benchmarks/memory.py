@@ -51,10 +51,9 @@ def child(n: int, batch: int, speed_kmh: float, rtol: float | None, keep_traces:
     if track_model != "winkler" and contact != "multipoint":
         raise SystemExit(f"--track-model {track_model} needs --contact multipoint")
     if rails is not None:
-        if contact != "multipoint":
-            raise SystemExit(f"--rails {rails} needs --contact multipoint")
-        from railjax.vehicle._section_contact import resolve_rails
+        from railjax.vehicle._section_contact import check_rails_options, resolve_rails
 
+        check_rails_options(rails, contact, None)  # before the table is built
         turnout = railjax.Turnout.default(as_built=True)
         rails = resolve_rails(rails, vehicle)  # built before the Monte Carlo, as `railjax sts` does
     if contact == "multipoint" and not contact_tiers.monte_carlo_runs_tier():

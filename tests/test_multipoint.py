@@ -146,6 +146,34 @@ def test_a22_fastsim_holds_the_benchmark_tolerance_on_all_42_wheels(a22_fastsim)
     assert np.max(flange[:, :2]) < 0.11
 
 
+def test_the_patches_interaction_against_the_surface_displacement_outside_a_hertz_contact():
+    """The influence coefficient of one patch's load on another's approach (`_interaction`)
+    against the exact surface displacement of an elastic half-space under a Hertz pressure
+    p0 (1 - r^2 / a^2)^(1/2) on a circle of radius a (Johnson 1985, sec. 3.4, eq. 3.41:
+    pi p0 (2 a^2 - r^2) / (4 a) inside, p0 / (2 a) [(2 a^2 - r^2) asin(a / r) + r a (1 - a^2 / r^2)^(1/2)]
+    outside, times (1 - nu^2) / E for each body): both bodies yielding for two patches on one rail,
+    the wheel alone for two rail bodies. Exact at the centre (its regularisation); 4.8 % low at
+    r = 2a, 0.8 % at 5a, 0.2 % at 10a (Boussinesq's far field); A-2.2's y = 5 mm has r / a = 6."""
+    from railjax.contact._patches import _interaction
+
+    e, nu, load, a = 2.1e11, 0.28, 1e4, 3e-3
+    e_star = e / (2 * (1 - nu ** 2))
+    p0 = 3 * load / (2 * np.pi * a * a)
+
+    def johnson(r):  # one body
+        if r <= a:
+            return (1 - nu ** 2) * np.pi * p0 * (2 * a * a - r * r) / (4 * a * e)
+        return (1 - nu ** 2) * p0 / (2 * a * e) * ((2 * a * a - r * r) * np.arcsin(a / r) + r * a * np.sqrt(1 - (a / r) ** 2))
+
+    for bodies, yielding in (((0, 0), 2), ((0, 1), 1)):
+        for ratio, tol in ((0.0, 1e-12), (2.0, 0.05), (5.0, 0.008), (10.0, 0.002)):
+            r = ratio * a
+            coefficient = _interaction(bodies, jnp.zeros(2), jnp.asarray([0.0, r]), jnp.zeros(2), jnp.full(2, a * a), e_star)
+            assert float(coefficient[0, 0]) == 0.0
+            got = float(coefficient[0, 1]) * load
+            assert abs(got / (yielding * johnson(r)) - 1) < tol, (bodies, ratio, got, yielding * johnson(r))
+
+
 def test_the_interactions_small_systems_against_numpy():
     """The unrolled elimination of the patches' interaction (`_patches._solve_small`) against
     LAPACK's (numpy.linalg.solve) on a batch of the systems it meets: the identity plus

@@ -507,7 +507,9 @@ def _interaction(bodies, x_c, y_c, rho, area, e_star):
     gives the approach at the centre of a Hertz pressure p0 (1 - r^2 / a^2)^(1/2) on a circle
     of radius a, 3 N / (4 a E*) (Johnson sec. 3.4), so the coefficient stays finite where two
     patches meet; area: a_j b_j (m^2), the patches' areas at the normal-force solve's start
-    (it matters only where the patches are closer than their size).
+    (it matters only where the patches are closer than their size). Against the exact
+    displacement outside a Hertz pressure (tests/test_multipoint.py): exact at r = 0, 22 % low
+    at r = a, 4.8 % at 2a, 0.8 % at 5a, 0.2 % at 10a.
     bodies: the table's rail body of each patch (`rail_bodies`)."""
     pos = jnp.stack(jnp.broadcast_arrays(x_c, y_c, -rho), axis=-1)
     dist2 = jnp.sum((pos[..., :, None, :] - pos[..., None, :, :]) ** 2, axis=-1)
