@@ -522,48 +522,66 @@ def _interaction(bodies, x_c, y_c, rho, area, e_star):
     return jnp.asarray(share) * inverse / e_star
 
 
-def _approaches(q, excess, cos_angle, kappa):
+def _per_patch(x):
+    """The patches of (..., P) as a list of P arrays (...): the normal solve works on them patch by
+    patch, unrolled over the static P, so that its sums over the patches are additions that XLA
+    fuses rather than reductions, each of which is a kernel of its own."""
+    return [x[..., k] for k in range(x.shape[-1])]
+
+
+def _approaches(q, excess, rate):
     """Each patch's approach over its kappa_k, s0_k = delta_k / kappa_k (so that its Hertz normal
     force is N_k = E* s0_k^(3/2)), at the highest patch's vertical penetration q (m), without the
     patches' interaction (`_coupled_step`): patch k penetrates by q - excess_k, its approach is
-    that times cos(angle_k). s is linear in the approach, so the ellipse's size and the creep
-    coefficients have finite derivatives where a patch opens."""
-    return jnp.maximum((q[..., None] - excess) * cos_angle, 0.0) / kappa
+    that times cos(angle_k), so s0_k = max(q - excess_k, 0) rate_k with rate_k = cos(angle_k) /
+    kappa_k. s is linear in the approach, so the ellipse's size and the creep coefficients have
+    finite derivatives where a patch opens. Per patch (`_per_patch`): lists of P arrays."""
+    return [jnp.maximum((q - e) * c, 0.0) for e, c in zip(excess, rate)]
 
 
 def _coupled_residual(start, scaled, interaction):
     """The balance of a wheel's patches with their elastic interaction (`_interaction`), in units
     of each patch's approach over its kappa_k, s_k = delta_k / kappa_k (N_k = E* s_k^(3/2)):
         F_k(s) = s_k - max(s0_k - Sum_j T_kj s_j^(3/2), 0),   T_kj = A_kj E* / kappa_k,
-    s0 = `start` the approaches without the interaction (`_approaches`). Returns (F, whether
-    patch k is loaded)."""
-    free = start - jnp.sum(interaction * pow15(scaled)[..., None, :], axis=-1)
-    return scaled - jnp.maximum(free, 0.0), free > 0
+    s0 = `start` the approaches without the interaction (`_approaches`); T_kk = 0. Per patch:
+    start, scaled lists of P arrays, interaction a list of P lists (k, j). Returns (F, whether
+    patch k is loaded), lists."""
+    loads = [pow15(x) for x in scaled]
+    free = [s0 - sum(t * n for j, (t, n) in enumerate(zip(row, loads)) if j != k)
+            for k, (s0, row) in enumerate(zip(start, interaction))]
+    return [x - jnp.maximum(f, 0.0) for x, f in zip(scaled, free)], [f > 0 for f in free]
 
 
 def _coupled_slope(start, scaled, interaction):
-    """dF/ds of `_coupled_residual`: M_kj = delta_kj + [patch k loaded] T_kj 1.5 s_j^(1/2)."""
+    """dF/ds of `_coupled_residual`: M_kj = delta_kj + [patch k loaded] T_kj 1.5 s_j^(1/2), a list
+    of P lists (k, j)."""
     loaded = _coupled_residual(start, scaled, interaction)[1]
-    eye = jnp.eye(scaled.shape[-1])
-    return eye + jnp.where(loaded[..., :, None], interaction * 1.5 * jnp.sqrt(scaled)[..., None, :], 0.0)
+    roots = [1.5 * jnp.sqrt(x) for x in scaled]
+    return [[jnp.ones_like(r) if j == k else jnp.where(lk, t * r, 0.0) for j, (t, r) in enumerate(zip(row, roots))]
+            for k, (lk, row) in enumerate(zip(loaded, interaction))]
 
 
 def _coupled_step(start, scaled, interaction, slope):
     """One Newton step on the patches' approaches from `scaled`, M ds = -F (`_coupled_residual`)
     with the slope M given (`_coupled_slope`; held fixed, the step from a converged s is the
-    implicit function's derivative), by Gaussian elimination (P is a few: unrolled)."""
+    implicit function's derivative), by Gaussian elimination (`_eliminate`); lists of P arrays."""
     residual = _coupled_residual(start, scaled, interaction)[0]
-    return jnp.maximum(scaled - _solve_small(slope, residual), 0.0)
+    return [jnp.maximum(x - dx, 0.0) for x, dx in zip(scaled, _eliminate(slope, residual))]
 
 
 def _solve_small(m, b):
-    """x with m x = b for a batch of small matrices m (..., P, P), b (..., P): Gaussian
-    elimination unrolled over the static P, no pivoting: m's diagonal is 1 and its other entries
-    are the coupling of one patch's load to another's approach, small where the patches are
-    apart (tests/test_multipoint.py holds it against numpy.linalg.solve)."""
+    """x with m x = b for a batch of small matrices m (..., P, P), b (..., P) (`_eliminate`)."""
     n = b.shape[-1]
-    a = [[m[..., i, j] for j in range(n)] for i in range(n)]
-    r = [b[..., i] for i in range(n)]
+    return jnp.stack(_eliminate([[m[..., i, j] for j in range(n)] for i in range(n)], _per_patch(b)), axis=-1)
+
+
+def _eliminate(a, r):
+    """x with a x = r for a batch of small systems, a a list of P lists of arrays and r a list of P
+    arrays: Gaussian elimination unrolled over the static P, no pivoting: a's diagonal is 1 and
+    its other entries are the coupling of one patch's load to another's approach, small where
+    the patches are apart (tests/test_multipoint.py holds it against numpy.linalg.solve)."""
+    n = len(r)
+    a, r = [list(row) for row in a], list(r)
     for k in range(n):
         for i in range(k + 1, n):
             f = a[i][k] / a[k][k]
@@ -572,7 +590,7 @@ def _solve_small(m, b):
     x = [None] * n
     for i in reversed(range(n)):
         x[i] = (r[i] - sum((a[i][j] * x[j] for j in range(i + 1, n)), jnp.zeros_like(r[i]))) / a[i][i]
-    return jnp.stack(x, axis=-1)
+    return x
 
 
 def _tangential(normal, scaled, creep, patches, youngs_modulus, poisson_ratio, friction, law, kalker=None):
@@ -752,13 +770,29 @@ def wheelset_patch_contact(
 
     creep0 = creepages(omega0)
 
-    def vertical(scaled):
-        n = e_star * pow15(scaled)
-        f, _ = _tangential(n, scaled, creep0, pts, youngs_modulus, poisson_ratio, friction, creep_law, kalker)
-        return jnp.sum(n * cos_t + side * f.lateral * sin_t, axis=-1)
+    if creep_law == "linear":
+        # Kalker's linear F_e = -(f22 xi_e + f23 spin) with f22 = G a b C22, f23 = G (a b)^(3/2) C23
+        # and a b = area_factor s: the patches' vertical forces are a polynomial in s^(1/2),
+        # N cos(theta) + s F_e sin(theta) = (E* cos(theta) + beta) s^(3/2) + alpha s
+        g_shear = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
+        lateral_share = -side * sin_t * g_shear * pts.area_factor
+        alpha = lateral_share * kalker[1] * creep0.lateral
+        beta = lateral_share * jnp.sqrt(pts.area_factor) * kalker[2] * creep0.spin
+        c_vertical, alpha = (_per_patch(x) for x in _once((e_star * cos_t + beta, alpha)))
+
+        def vertical(scaled):  # per patch (`_per_patch`)
+            return sum(c * pow15(x) + a * x for c, a, x in zip(c_vertical, alpha, scaled))
+    else:
+        def vertical(scaled):
+            scaled = jnp.stack(scaled, axis=-1)
+            n = e_star * pow15(scaled)
+            f, _ = _tangential(n, scaled, creep0, pts, youngs_modulus, poisson_ratio, friction, creep_law, kalker)
+            return jnp.sum(n * cos_t + side * f.lateral * sin_t, axis=-1)
+
+    excess_k, rate_k = (_per_patch(x) for x in _once((excess, cos_t / pts.approach_factor)))
 
     def uncoupled(q):  # s0: the patches' approaches over kappa without their interaction
-        return _approaches(q, excess, cos_t, pts.approach_factor)
+        return _approaches(q, excess_k, rate_k)
 
     # the support's deflection rate: the heights' rates weighted by the patches' loads at the guess
     k = stiffness
@@ -773,8 +807,10 @@ def wheelset_patch_contact(
     q0 = jnp.minimum(guess, jnp.maximum(a_track, 0.0))  # the start: the highest patch alone on the support
     # the patches' elastic interaction, its regularising areas those at the start, in units of
     # the patches' scaled approaches: T_kj = A_kj E* / kappa_k (`_coupled_residual`)
-    interaction = _interaction(table.rail_bodies, x_c, y_c, rho, pts.area_factor * uncoupled(q0), e_star)
-    interaction = interaction * (e_star / pts.approach_factor)[..., :, None]
+    area0 = pts.area_factor * jnp.stack(uncoupled(q0), axis=-1)
+    interaction = _interaction(table.rail_bodies, x_c, y_c, rho, area0, e_star)
+    interaction = _once(interaction * (e_star / pts.approach_factor)[..., :, None])
+    interaction = [_per_patch(interaction[..., k, :]) for k in range(table.n_patches)]
 
     def linearised(q, s, slope):
         # the support's balance at q with the approaches a Newton step from s as functions of q
@@ -792,7 +828,7 @@ def wheelset_patch_contact(
         q, s = q_s
         f, df, sx, dsx = linearised(q, s, _coupled_slope(uncoupled(q), s, interaction))
         dq = -f / df
-        return q + dq, jnp.maximum(sx + dsx * dq[..., None], 0.0)
+        return q + dq, [jnp.maximum(x + dx * dq, 0.0) for x, dx in zip(sx, dsx)]
 
     q = jnp.where(a_track <= 0, a_track, q0)
     q, s = jax.lax.fori_loop(0, _NEWTON_STEPS, newton, jax.lax.stop_gradient((q, uncoupled(q))))
@@ -802,7 +838,7 @@ def wheelset_patch_contact(
     f, df, sx, dsx = linearised(q, s, jax.lax.stop_gradient(_coupled_slope(uncoupled(q), s, interaction)))
     dq = -f / jax.lax.stop_gradient(df)
     q = q + dq
-    scaled = jnp.maximum(sx + jax.lax.stop_gradient(dsx) * dq[..., None], 0.0)
+    scaled = jnp.stack([jnp.maximum(x + dx * dq, 0.0) for x, dx in zip(sx, jax.lax.stop_gradient(dsx))], axis=-1)
     normal = e_star * pow15(scaled)
 
     if spin is None:  # torque-free axle under linear creep: Sum f11 r (V - Omega r - psi_dot y_c) = 0
