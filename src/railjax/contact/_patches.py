@@ -511,8 +511,7 @@ def _interaction(bodies, x_c, y_c, rho, area, e_star):
     displacement outside a Hertz pressure (tests/test_multipoint.py): exact at r = 0, 22 % low
     at r = a, 4.8 % at 2a, 0.8 % at 5a, 0.2 % at 10a.
     bodies: the table's rail body of each patch (`rail_bodies`)."""
-    pos = jnp.stack(jnp.broadcast_arrays(x_c, y_c, -rho), axis=-1)
-    dist2 = jnp.sum((pos[..., :, None, :] - pos[..., None, :, :]) ** 2, axis=-1)
+    dist2 = sum((c[..., :, None] - c[..., None, :]) ** 2 for c in jnp.broadcast_arrays(x_c, y_c, rho))
     b = np.asarray(bodies)
     share = np.where(b[:, None] == b[None, :], 1.0, 0.5) * (1.0 - np.eye(b.size)) / np.pi
     r2 = jnp.where(share > 0, dist2 + (4.0 / (3.0 * np.pi)) ** 2 * area[..., None, :], 0.0)
@@ -527,6 +526,11 @@ def _per_patch(x):
     patch, unrolled over the static P, so that its sums over the patches are additions that XLA
     fuses rather than reductions, each of which is a kernel of its own."""
     return [x[..., k] for k in range(x.shape[-1])]
+
+
+def _patch_sum(x):
+    """Sum over the patch axis (the last) as additions (`_per_patch`)."""
+    return sum(_per_patch(x))
 
 
 def _approaches(q, excess, rate):
@@ -739,7 +743,7 @@ def wheelset_patch_contact(
     height_k, height_rate_k, sin_lead, kalker = _once((pts.height, rates.height, sin_lead, kalker))  # and the yaw lift
     pts = pts._replace(height=height_k)
     e_star = reduced_modulus(youngs_modulus, poisson_ratio)
-    top = jnp.max(pts.height, axis=-1)
+    top = functools.reduce(jnp.maximum, _per_patch(pts.height))
     excess = top[..., None] - pts.height  # >= 0: how much lower each patch is than the highest
     y_c = side * (b + pts.lateral)
     rho = r0 + pts.depth
@@ -798,11 +802,11 @@ def wheelset_patch_contact(
     k = stiffness
     a_static = top - height  # the highest patch's penetration if the rail did not deflect, m
     c_hertz = e_star * pow15(cos_t / pts.approach_factor)  # N_k = c_hertz (penetration)^(3/2)
-    c_top = jnp.sum(jnp.where(excess <= 0.0, c_hertz, 0.0), axis=-1)
+    c_top = _patch_sum(jnp.where(excess <= 0.0, c_hertz, 0.0))
     # x^(2/3) as cbrt(x)^2: XLA:CPU's float64 power is an exp of a log
     guess = jnp.where(a_static > 0, jnp.cbrt(k * jnp.maximum(a_static, 0.0) / c_top) ** 2, 0.0)
     load_w = c_hertz * pow15(jnp.maximum(guess[..., None] - excess, 0.0)) + jnp.where(excess <= 0.0, 1e-30, 0.0)
-    w_rate = jnp.sum(load_w * height_rate_k, axis=-1) / jnp.sum(load_w, axis=-1) - height_rate
+    w_rate = _patch_sum(load_w * height_rate_k) / _patch_sum(load_w) - height_rate
     a_track = a_static + damping * w_rate / k  # k (a_track - q) = Sum vertical(q)
     q0 = jnp.minimum(guess, jnp.maximum(a_track, 0.0))  # the start: the highest patch alone on the support
     # the patches' elastic interaction, its regularising areas those at the start, in units of
@@ -810,7 +814,7 @@ def wheelset_patch_contact(
     area0 = pts.area_factor * jnp.stack(uncoupled(q0), axis=-1)
     interaction = _interaction(table.rail_bodies, x_c, y_c, rho, area0, e_star)
     interaction = _once(interaction * (e_star / pts.approach_factor)[..., :, None])
-    interaction = [_per_patch(interaction[..., k, :]) for k in range(table.n_patches)]
+    interaction = [_per_patch(interaction[..., k, :]) for k in range(interaction.shape[-1])]
 
     def linearised(q, s, slope):
         # the support's balance at q with the approaches a Newton step from s as functions of q
@@ -844,9 +848,10 @@ def wheelset_patch_contact(
     if spin is None:  # torque-free axle under linear creep: Sum f11 r (V - Omega r - psi_dot y_c) = 0
         _, coeff = _tangential(normal, scaled, creep0, pts, youngs_modulus, poisson_ratio, friction, "linear", kalker)
         f11 = coeff.f11
-        reg = 1e-12 * jnp.sum(f11, axis=(-1, -2)) + 1e-300
-        num = jnp.sum(f11 * r_wheel * (V - psi_dot * y_c), axis=(-1, -2)) + reg * V * r0
-        den = jnp.sum(f11 * r_wheel * r_wheel, axis=(-1, -2)) + reg * r0 * r0
+        both = lambda x: jnp.sum(_patch_sum(x), axis=-1)  # noqa: E731  (the patches and the sides)
+        reg = 1e-12 * both(f11) + 1e-300
+        num = both(f11 * r_wheel * (V - psi_dot * y_c)) + reg * V * r0
+        den = both(f11 * r_wheel * r_wheel) + reg * r0 * r0
         omega = (num / den)[:, None, None]
     else:
         omega = omega0
@@ -858,8 +863,8 @@ def wheelset_patch_contact(
     mx = y_c * fz + rho * fy
     my = -rho * fx - mn * side * sin_t
     mz = x_c * fy - y_c * fx + mn * cos_t
-    force = jnp.stack([fx.sum(-1), fy.sum(-1), fz.sum(-1)], axis=-1)
-    moment = jnp.stack([mx.sum(-1), my.sum(-1), mz.sum(-1)], axis=-1)
+    force = jnp.stack([_patch_sum(fx), _patch_sum(fy), _patch_sum(fz)], axis=-1)
+    moment = jnp.stack([_patch_sum(mx), _patch_sum(my), _patch_sum(mz)], axis=-1)
     ab = jax.lax.stop_gradient(pts.area_factor * scaled)  # a diagnostic: no derivative through sqrt at 0
     a_over_b = a_over_b_at_abscissa(jax.lax.stop_gradient(pts.kalker_abscissa))
     semi = jnp.stack([jnp.sqrt(ab * a_over_b), jnp.sqrt(ab / a_over_b)], axis=-1)
