@@ -539,8 +539,8 @@ def _approaches(q, excess, rate):
     patches' interaction (`_coupled_step`): patch k penetrates by q - excess_k, its approach is
     that times cos(angle_k), so s0_k = max(q - excess_k, 0) rate_k with rate_k = cos(angle_k) /
     kappa_k. s is linear in the approach, so the ellipse's size and the creep coefficients have
-    finite derivatives where a patch opens. Per patch (`_per_patch`): lists of P arrays."""
-    return [jnp.maximum((q - e) * c, 0.0) for e, c in zip(excess, rate)]
+    finite derivatives where a patch opens. excess, rate (..., P); a list of P arrays (`_per_patch`)."""
+    return [jnp.maximum((q - e) * c, 0.0) for e, c in zip(_per_patch(excess), _per_patch(rate))]
 
 
 def _coupled_residual(start, scaled, interaction):
@@ -548,11 +548,10 @@ def _coupled_residual(start, scaled, interaction):
     of each patch's approach over its kappa_k, s_k = delta_k / kappa_k (N_k = E* s_k^(3/2)):
         F_k(s) = s_k - max(s0_k - Sum_j T_kj s_j^(3/2), 0),   T_kj = A_kj E* / kappa_k,
     s0 = `start` the approaches without the interaction (`_approaches`); T_kk = 0. Per patch:
-    start, scaled lists of P arrays, interaction a list of P lists (k, j). Returns (F, whether
-    patch k is loaded), lists."""
+    start, scaled lists of P arrays, interaction (..., P, P). Returns (F, whether patch k is
+    loaded), lists."""
     loads = [pow15(x) for x in scaled]
-    free = [s0 - sum(t * n for j, (t, n) in enumerate(zip(row, loads)) if j != k)
-            for k, (s0, row) in enumerate(zip(start, interaction))]
+    free = [s0 - sum(interaction[..., k, j] * n for j, n in enumerate(loads) if j != k) for k, s0 in enumerate(start)]
     return [x - jnp.maximum(f, 0.0) for x, f in zip(scaled, free)], [f > 0 for f in free]
 
 
@@ -561,8 +560,8 @@ def _coupled_slope(start, scaled, interaction):
     of P lists (k, j)."""
     loaded = _coupled_residual(start, scaled, interaction)[1]
     roots = [1.5 * jnp.sqrt(x) for x in scaled]
-    return [[jnp.ones_like(r) if j == k else jnp.where(lk, t * r, 0.0) for j, (t, r) in enumerate(zip(row, roots))]
-            for k, (lk, row) in enumerate(zip(loaded, interaction))]
+    return [[jnp.ones_like(r) if j == k else jnp.where(lk, interaction[..., k, j] * r, 0.0) for j, r in enumerate(roots)]
+            for k, lk in enumerate(loaded)]
 
 
 def _coupled_step(start, scaled, interaction, slope):
@@ -772,7 +771,14 @@ def wheelset_patch_contact(
             spin=(psi_dot * cos_t - side * omega * sin_wheel) / V,
         )
 
-    creep0 = creepages(omega0)
+    # affine in the spin: its value at rest and its rate, once (the spin-free creepages of the
+    # normal solve and the torque-free spin's are then two multiply-adds)
+    at_rest, per_spin = _once(jax.jvp(creepages, (jnp.zeros_like(omega0),), (jnp.ones_like(omega0),)))
+
+    def creepages_at(omega):
+        return jax.tree_util.tree_map(lambda a, r: a + omega * r, at_rest, per_spin)
+
+    creep0 = creepages_at(omega0)
 
     if creep_law == "linear":
         # Kalker's linear F_e = -(f22 xi_e + f23 spin) with f22 = G a b C22, f23 = G (a b)^(3/2) C23
@@ -782,10 +788,10 @@ def wheelset_patch_contact(
         lateral_share = -side * sin_t * g_shear * pts.area_factor
         alpha = lateral_share * kalker[1] * creep0.lateral
         beta = lateral_share * jnp.sqrt(pts.area_factor) * kalker[2] * creep0.spin
-        c_vertical, alpha = (_per_patch(x) for x in _once((e_star * cos_t + beta, alpha)))
+        c_vertical, alpha = _once((e_star * cos_t + beta, alpha))
 
         def vertical(scaled):  # per patch (`_per_patch`)
-            return sum(c * pow15(x) + a * x for c, a, x in zip(c_vertical, alpha, scaled))
+            return sum(c * pow15(x) + a * x for c, a, x in zip(_per_patch(c_vertical), _per_patch(alpha), scaled))
     else:
         def vertical(scaled):
             scaled = jnp.stack(scaled, axis=-1)
@@ -793,10 +799,10 @@ def wheelset_patch_contact(
             f, _ = _tangential(n, scaled, creep0, pts, youngs_modulus, poisson_ratio, friction, creep_law, kalker)
             return jnp.sum(n * cos_t + side * f.lateral * sin_t, axis=-1)
 
-    excess_k, rate_k = (_per_patch(x) for x in _once((excess, cos_t / pts.approach_factor)))
+    rate = _once(cos_t / pts.approach_factor)
 
     def uncoupled(q):  # s0: the patches' approaches over kappa without their interaction
-        return _approaches(q, excess_k, rate_k)
+        return _approaches(q, excess, rate)
 
     # the support's deflection rate: the heights' rates weighted by the patches' loads at the guess
     k = stiffness
@@ -814,7 +820,6 @@ def wheelset_patch_contact(
     area0 = pts.area_factor * jnp.stack(uncoupled(q0), axis=-1)
     interaction = _interaction(table.rail_bodies, x_c, y_c, rho, area0, e_star)
     interaction = _once(interaction * (e_star / pts.approach_factor)[..., :, None])
-    interaction = [_per_patch(interaction[..., k, :]) for k in range(interaction.shape[-1])]
 
     def linearised(q, s, slope):
         # the support's balance at q with the approaches a Newton step from s as functions of q
@@ -855,7 +860,7 @@ def wheelset_patch_contact(
         omega = (num / den)[:, None, None]
     else:
         omega = omega0
-    forces, coeff = _tangential(normal, scaled, creepages(omega), pts, youngs_modulus, poisson_ratio, friction, creep_law,
+    forces, coeff = _tangential(normal, scaled, creepages_at(omega), pts, youngs_modulus, poisson_ratio, friction, creep_law,
                                 kalker)
     fx, fe, mn, normal = _once((forces.longitudinal, forces.lateral, forces.spin_moment, normal))  # not in each component
     fy = -side * normal * sin_t + fe * cos_t
