@@ -1,3 +1,3 @@
 """The version of railjax: the one place it is written (pyproject.toml reads it from here)."""
 
-__version__ = "0.7.0"
+__version__ = "0.7.1"
