@@ -785,9 +785,9 @@ def wheelset_patch_contact(
         # and a b = area_factor s: the patches' vertical forces are a polynomial in s^(1/2),
         # N cos(theta) + s F_e sin(theta) = (E* cos(theta) + beta) s^(3/2) + alpha s
         g_shear = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
-        lateral_share = -side * sin_t * g_shear * pts.area_factor
-        alpha = lateral_share * kalker[1] * creep0.lateral
-        beta = lateral_share * jnp.sqrt(pts.area_factor) * kalker[2] * creep0.spin
+        lateral_share = -side * sin_t * g_shear
+        alpha = lateral_share * pts.area_factor * kalker[1] * creep0.lateral
+        beta = lateral_share * pow15(pts.area_factor) * kalker[2] * creep0.spin  # finite derivative at 0
         c_vertical, alpha = _once((e_star * cos_t + beta, alpha))
 
         def vertical(scaled):  # per patch (`_per_patch`)
