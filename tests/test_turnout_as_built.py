@@ -23,6 +23,7 @@ import pytest
 import railjax
 from railjax.contact import s1002
 from railjax.contact._hertz import reduced_modulus
+from railjax.vehicle._dynamics import _sides
 from railjax.contact._section_table import SectionPatchTable
 from railjax.contact._sections_contact import SectionContact
 from railjax.simulate import SolverOptions, _simulate
@@ -102,7 +103,7 @@ def test_public_path_equals_the_direct_sections_contact(panel):
         tp = d.track.at(x_ws)
         onset, check = d.model.side_limits(d, tp, x_ws)  # the sections' limits along x, not the Track's
         u = y[np.array([lay.dof_index(lay.bodies[w].name, "y") for w in lay.wheelsets])] - tp.alignment
-        own = jnp.stack([onset[:, 0] - u, check[:, 0] - u, onset[:, 1] + u, check[:, 1] + u], axis=-1)
+        own = _sides(onset, check, u)
         return d(t, y), own, jvp, m, r
 
     t = jnp.asarray(0.004)
