@@ -188,6 +188,37 @@ def test_the_interactions_small_systems_against_numpy():
                                    np.linalg.solve(m, b[..., None])[..., 0], rtol=1e-12, atol=1e-12)
 
 
+def test_the_linear_laws_vertical_force_polynomial_equals_the_creep_law():
+    """`_patches._linear_vertical`, the normal solve's vertical force of a patch under Kalker's
+    linear law as c s^(3/2) + alpha s of its scaled approach s, against the same force from the
+    creep law itself (`_tangential`, linear: Kalker's f22, f23 of the patch's ellipse at its
+    load, N cos(theta) + side F_e sin(theta)), on tread and flange patches of both sides from
+    the table (flange: sin(theta) ~ 0.9, where the creep force's vertical share is a third of
+    the normal force's) at loads from a few N to 150 kN, and at s = 0 (a patch that opens)."""
+    from railjax.contact._creep import Creepages
+    from railjax.contact._hertz import reduced_modulus
+    from railjax.contact._kalker import pow15
+    from railjax.contact._patches import PatchTable, _linear_vertical, _tangential
+
+    table = PatchTable.default()
+    d = jnp.asarray([[0.0, -0.004], [0.0062, 0.0085]])  # tread-only; the flange root and flank loaded
+    phi = jnp.asarray([[0.0, 0.001], [-0.002, 0.004]])
+    pts = table(d, phi)
+    side = jnp.asarray([1.0, -1.0])[:, None]
+    rng = np.random.default_rng(1)
+    creep = Creepages(*(jnp.asarray(rng.normal(scale=sc, size=pts.angle.shape)) for sc in (2e-3, 3e-3, 0.5)))
+    e, nu = 2.1e11, 0.28
+    e_star = reduced_modulus(e, nu)
+    c, alpha = _linear_vertical(jnp.cos(pts.angle), jnp.sin(pts.angle), side, pts, creep, e, nu, None)
+    for load in (0.0, 5.0, 1e4, 6.9e4, 1.5e5):
+        scaled = jnp.full(pts.angle.shape, (load / float(e_star)) ** (2.0 / 3.0))
+        normal = e_star * pow15(scaled)
+        f, _ = _tangential(normal, scaled, creep, pts, e, nu, 0.3, "linear")
+        expected = normal * jnp.cos(pts.angle) + side * f.lateral * jnp.sin(pts.angle)
+        np.testing.assert_allclose(np.asarray(c * pow15(scaled) + alpha * scaled), np.asarray(expected),
+                                   rtol=1e-12, atol=1e-9)
+
+
 # --------------------------------------------------------------------------------------------
 # the tier in the equations of motion
 # --------------------------------------------------------------------------------------------

@@ -626,6 +626,20 @@ def _tangential(normal, scaled, creep, patches, youngs_modulus, poisson_ratio, f
     return forces, coeff
 
 
+def _linear_vertical(cos_angle, sin_angle, side, patches, creep, youngs_modulus, poisson_ratio, kalker):
+    """(c, alpha), each (..., P): a patch's vertical force under Kalker's linear law as a function
+    of its scaled approach s (N = E* s^(3/2), a b = area_factor s, `_tangential`),
+        N cos(theta) + side F_e sin(theta) = c s^(3/2) + alpha s,
+    since F_e = -(f22 xi_e + f23 spin) with f22 = G a b C22 linear in s and f23 = G (a b)^(3/2) C23
+    in s^(3/2) (`coefficients_at_area`, here at s = 1): the normal solve's balance without a
+    creep-force evaluation at each Newton step (tests/test_multipoint.py holds it against
+    `_tangential`)."""
+    unit = coefficients_at_area(patches.area_factor, patches.kalker_abscissa, youngs_modulus, poisson_ratio, kalker)
+    lateral = -side * sin_angle
+    e_star = reduced_modulus(youngs_modulus, poisson_ratio)
+    return e_star * cos_angle + lateral * unit.f23 * creep.spin, lateral * unit.f22 * creep.lateral
+
+
 def _yawed(pts, rates, t, yaw, yaw_rate, r0, b):
     """The patches of a yawed wheel: (pts, rates) with the heights raised by dh_k, and
     sin(theta*_k), the azimuth of the patch ahead of the axle.
@@ -781,14 +795,7 @@ def wheelset_patch_contact(
     creep0 = creepages_at(omega0)
 
     if creep_law == "linear":
-        # Kalker's linear F_e = -(f22 xi_e + f23 spin) with f22 = G a b C22, f23 = G (a b)^(3/2) C23
-        # and a b = area_factor s: the patches' vertical forces are a polynomial in s^(1/2),
-        # N cos(theta) + s F_e sin(theta) = (E* cos(theta) + beta) s^(3/2) + alpha s
-        g_shear = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
-        lateral_share = -side * sin_t * g_shear
-        alpha = lateral_share * pts.area_factor * kalker[1] * creep0.lateral
-        beta = lateral_share * pow15(pts.area_factor) * kalker[2] * creep0.spin  # finite derivative at 0
-        c_vertical, alpha = _once((e_star * cos_t + beta, alpha))
+        c_vertical, alpha = _once(_linear_vertical(cos_t, sin_t, side, pts, creep0, youngs_modulus, poisson_ratio, kalker))
 
         def vertical(scaled):  # per patch (`_per_patch`)
             return sum(c * pow15(x) + a * x for c, a, x in zip(_per_patch(c_vertical), _per_patch(alpha), scaled))
