@@ -814,7 +814,7 @@ def wheelset_patch_contact(
     # the support's deflection rate: the heights' rates weighted by the patches' loads at the guess
     k = stiffness
     a_static = top - height  # the highest patch's penetration if the rail did not deflect, m
-    c_hertz = e_star * pow15(cos_t / pts.approach_factor)  # N_k = c_hertz (penetration)^(3/2)
+    c_hertz = e_star * pow15(rate)  # N_k = c_hertz (penetration)^(3/2)
     c_top = _patch_sum(jnp.where(excess <= 0.0, c_hertz, 0.0))
     # x^(2/3) as cbrt(x)^2: XLA:CPU's float64 power is an exp of a log
     guess = jnp.where(a_static > 0, jnp.cbrt(k * jnp.maximum(a_static, 0.0) / c_top) ** 2, 0.0)
