@@ -175,17 +175,19 @@ def test_the_patches_interaction_against_the_surface_displacement_outside_a_hert
 
 
 def test_the_interactions_small_systems_against_numpy():
-    """The unrolled elimination of the patches' interaction (`_patches._solve_small`) against
-    LAPACK's (numpy.linalg.solve) on a batch of the systems it meets: the identity plus
-    off-diagonal couplings summing to at most 0.6 per row, P = 2 (a plain rail's tread and flange) and 6."""
-    from railjax.contact._patches import _solve_small
+    """The unrolled elimination of the patches' interaction (`_patches._eliminate`, on lists of
+    the patches' arrays) against LAPACK's (numpy.linalg.solve) on a batch of the systems it
+    meets: the identity plus off-diagonal couplings summing to at most 0.6 per row, P = 2 (a
+    plain rail's tread and flange) and 6."""
+    from railjax.contact._patches import _eliminate
 
     rng = np.random.default_rng(0)
     for p in (2, 6):
         m = np.eye(p) + rng.uniform(0.0, 0.6 / (p - 1), (50, p, p)) * (1 - np.eye(p))
         b = rng.normal(size=(50, p))
-        np.testing.assert_allclose(np.asarray(_solve_small(jnp.asarray(m), jnp.asarray(b))),
-                                   np.linalg.solve(m, b[..., None])[..., 0], rtol=1e-12, atol=1e-12)
+        rows = [[jnp.asarray(m[:, i, j]) for j in range(p)] for i in range(p)]
+        x = np.stack([np.asarray(v) for v in _eliminate(rows, [jnp.asarray(b[:, i]) for i in range(p)])], axis=-1)
+        np.testing.assert_allclose(x, np.linalg.solve(m, b[..., None])[..., 0], rtol=1e-12, atol=1e-12)
 
 
 def test_the_linear_laws_vertical_force_polynomial_equals_the_creep_law():

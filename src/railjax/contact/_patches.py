@@ -572,12 +572,6 @@ def _coupled_step(start, scaled, interaction, slope):
     return [jnp.maximum(x - dx, 0.0) for x, dx in zip(scaled, _eliminate(slope, residual))]
 
 
-def _solve_small(m, b):
-    """x with m x = b for a batch of small matrices m (..., P, P), b (..., P) (`_eliminate`)."""
-    n = b.shape[-1]
-    return jnp.stack(_eliminate([[m[..., i, j] for j in range(n)] for i in range(n)], _per_patch(b)), axis=-1)
-
-
 def _eliminate(a, r):
     """x with a x = r for a batch of small systems, a a list of P lists of arrays and r a list of P
     arrays: Gaussian elimination unrolled over the static P, no pivoting: a's diagonal is 1 and
